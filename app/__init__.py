@@ -11,3 +11,5 @@ SHADER_DIR = ROOT / "shaders"
 ASSET_DIR = ROOT / "assets"
 PRESET_DIR = ROOT / "presets"
 DEFAULT_SCENE = ASSET_DIR / "gear_stage.glb"
+# The ten licensed sample scenes the tests cover (assets/scenes/README.md says whose they are).
+SAMPLE_SCENE_DIR = ASSET_DIR / "scenes"

@@ -10,20 +10,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from app import DEFAULT_SCENE, ROOT
-from app.camera import Camera, clip_planes_for
-from app.params import TABLE, ParamError, Params, notices, parse_assignments, scene_defaults
+from app.commands.options import UsageError, add_scene_options, has_display, scene_setup
+from app.params import TABLE, ParamError
 
 VIEWS = ("env", "raw", "filtered", "lit", "lod", "full", "sheet")
 RENDER_ALGOS = ("alchemy", "vo", "hbao", "reference")
-# Further subcommands, each a module with register(subparsers) that sets ``func`` (and may use
-# add_scene_options, resolve_params and resolve_camera from here).
+# Further subcommands, each a module with register(subparsers) that sets ``func`` (their scene
+# options come from app.commands.options, which sits on app.frontend).
 COMMAND_MODULES: list[str] = [
     "app.commands.preset",
     "app.commands.gui",
@@ -33,67 +29,6 @@ COMMAND_MODULES: list[str] = [
     "app.commands.sweep",
     "app.commands.tune",
 ]
-
-
-class UsageError(Exception):
-    pass
-
-
-def _vec3(text: str) -> tuple[float, float, float]:
-    try:
-        parts = [float(x) for x in text.split(",")]
-    except ValueError:
-        parts = []
-    if len(parts) != 3 or not all(np.isfinite(parts)):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected X,Y,Z, e.g. 3,2,5")
-    return tuple(parts)
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected WxH, e.g. 1280x720") from None
-    if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: width and height must be >= 1")
-    return w, h
-
-
-def add_scene_options(
-    p: argparse.ArgumentParser, scene_required: bool = False, default_size=(1280, 720)
-) -> None:
-    p.add_argument(
-        "scene",
-        nargs=None if scene_required else "?",
-        default=None,
-        help=f"glTF scene (.gltf/.glb); default {DEFAULT_SCENE.relative_to(ROOT)}",
-    )
-    cam = p.add_argument_group("camera (default: the file's camera 0, else fit to bounds)")
-    cam.add_argument("--camera", type=int, metavar="N", help="use the glTF camera with index N")
-    cam.add_argument("--look-from", type=_vec3, metavar="X,Y,Z", help="eye position (m)")
-    cam.add_argument(
-        "--look-at",
-        type=_vec3,
-        metavar="X,Y,Z",
-        help="target point (m; default the scene centre); up is +Y",
-    )
-    cam.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
-    p.add_argument(
-        "--size",
-        type=_size,
-        default=tuple(default_size),
-        metavar="WxH",
-        help="output size in px, without the guard band (default {}x{})".format(*default_size),
-    )
-    p.add_argument("--preset", type=Path, metavar="FILE", help="preset JSON to start from")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="set a parameter by its paper symbol (repeatable); "
-        "names: " + ", ".join(q.name for q in TABLE) + ", samples_per_band",
-    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -143,72 +78,6 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def load_scene_arg(path: Path | None):
-    from app.scene import load_scene
-
-    return load_scene(path or DEFAULT_SCENE)
-
-
-def resolve_params(args, scene, say=print, camera=None) -> Params:
-    """Table defaults < scene-scaled r, σ, ε < preset < --set; print the r used, and the
-    table's notices for risky combinations (app.params.notices; with ``camera``, also those
-    that depend on its near/far planes)."""
-    from app import presets
-
-    given: dict = {}
-    if args.preset is not None:
-        given.update(presets.load_values(args.preset, say=say))
-    given.update(parse_assignments(args.set))
-    derived = {k: v for k, v in scene_defaults(scene.diagonal).items() if k not in given}
-    # The comparison methods measure the same neighbourhood as Alchemy's r unless told.
-    for radius in ("vo_R", "hbao_R"):
-        if "r" in given and radius in derived:
-            derived[radius] = given["r"]
-    params = Params({**derived, **given})
-    source = (
-        "from --set/--preset"
-        if "r" in given
-        else (
-            f"{100 * params.r / max(scene.diagonal, 1e-30):.3g} % of the "
-            f"{scene.diagonal:.4g} m scene diagonal"
-        )
-    )
-    say(
-        f"r = {params.r:.4g} m ({source}); sigma = {params.sigma:.4g}, "
-        f"epsilon = {params.epsilon:.3g}, s = {params.s} ({params.max_bands} bands)"
-    )
-    clip = {} if camera is None else {"near": camera.near, "far": camera.far, "fov_y": camera.fov_y}
-    for note in notices(params, **clip):
-        say(f"notice: {note}")
-    return params
-
-
-def resolve_camera(args, scene, size) -> Camera:
-    aspect = size[0] / size[1]
-    if args.camera is not None:
-        if not 0 <= args.camera < len(scene.cameras):
-            n = len(scene.cameras)
-            valid = f"0..{n - 1}" if n else "none: the file has no cameras"
-            raise UsageError(
-                f"--camera {args.camera}: {scene.name} has {n} camera(s) (valid: {valid})"
-            )
-        cam = scene.cameras[args.camera]
-    elif args.look_from is not None:
-        target = args.look_at or tuple((scene.bounds[0] + scene.bounds[1]) / 2)
-        cam = clip_planes_for(Camera(args.look_from, target, fov_y=args.fov or 45.0), scene.bounds)
-    else:
-        if args.look_at is not None:
-            raise UsageError("--look-at needs --look-from")
-        cam = scene.default_camera(aspect)
-    if args.fov is not None:
-        if not 0.01 <= args.fov <= 179.0:
-            raise UsageError(f"--fov {args.fov}: must be in [0.01, 179] degrees (vertical)")
-        from dataclasses import replace
-
-        cam = replace(cam, fov_y=args.fov)
-    return cam
-
-
 def cmd_render(args) -> int:
     from app.gl.context import create_context
     from app.pipeline import Pipeline
@@ -226,9 +95,7 @@ def cmd_render(args) -> int:
         raise UsageError("--view full with --algo reference: the truth has no guard band")
     if args.rays < 1:
         raise UsageError(f"--rays {args.rays}: must be >= 1")
-    scene = load_scene_arg(args.scene)
-    camera = resolve_camera(args, scene, args.size)
-    params = resolve_params(args, scene, camera=camera)
+    scene, camera, params = scene_setup(args)
     ctx = create_context()
     try:
         pipe = Pipeline(ctx, scene, args.size, params)
@@ -293,17 +160,13 @@ def cmd_params(_args) -> int:
     return 0
 
 
-def has_display() -> bool:
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
 def cmd_default() -> int:
     """No arguments: the GUI when there is a display, else the default scene's sheet."""
     out = (Path("out") / "sheet.png").resolve()
     if has_display():
-        from app.commands.gui import open_default
+        from app.commands.gui import cmd_gui, parse_args
 
-        return open_default()
+        return cmd_gui(parse_args([]))
     args = build_parser().parse_args(["render", "--view", "sheet", "--out", str(out)])
     return cmd_render(args)
 

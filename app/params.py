@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
+from app import derived
+
 # The default obscurance radius as a fraction of the scene's bounding-box diagonal.
 R_FRACTION = 0.03
 # Largest s the shaders support (the spiral-turn table in passes/alchemy.py covers 1..96).
@@ -37,18 +39,21 @@ class ParamError(ValueError):
     """A parameter name or value that the table refuses; the message says why and what fits."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Param:
     name: str  # the paper's symbol in ASCII: the key in Python, JSON and GLSL (u_<name>)
     symbol: str  # as printed in the talk (Greek where it is Greek)
     label: str  # English, for the GUI and error messages
-    unit: str  # "" for dimensionless
+    unit: str = ""  # "" for dimensionless
     default: Any
     lo: float | None = None
     hi: float | None = None
     kind: str = "uniform"  # "uniform" | "define" (a define recompiles the shader)
     type: type = float  # float | int | bool | str (str = one of ``choices``)
-    choices: tuple[str, ...] = ()
+    # The only values allowed: the names of a str parameter, or the few numbers a numeric one
+    # takes where a range is not enough (ao_scale: 1 or 0.5).
+    choices: tuple = ()
+    step: int | None = None  # an int must be lo + a multiple of step (vo_samples: pairs)
     group: str = "artist"  # artist | engine | gbuffer | filter | view  (the talk's split)
     stage: str = "alchemy"  # the pass that consumes it
     log: bool = False  # slider on a log scale
@@ -60,10 +65,17 @@ class Param:
             return "true or false"
         if self.type is str:
             return "one of " + ", ".join(self.choices)
+        if self.choices:
+            unit = f" ({self.unit})" if self.unit else ""
+            return "one of " + ", ".join(f"{c:g}" for c in self.choices) + unit
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
         left = "(" if self.lo_open else "["
         kind = "an integer" if self.type is int else "a number"
+        if self.step == 2:
+            kind = "an even integer"
+        elif self.step:
+            kind = f"an integer in steps of {self.step}"
         return f"{kind} in {left}{lo}, {hi}]" + (f" ({self.unit})" if self.unit else "")
 
     def coerce(self, value: Any, where: str = "") -> Any:
@@ -96,6 +108,10 @@ class Param:
             value = int(value)
         else:
             value = float(value)
+        if self.choices and value not in self.choices:
+            raise ParamError(f"{at} = {value:g}: must be {self.range_text()}")
+        if self.step and (value - int(self.lo or 0)) % self.step:
+            raise ParamError(f"{at} = {value:g}: must be {self.range_text()}")
         too_low = self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo)
         too_high = self.hi is not None and value > self.hi
         if too_low or too_high:
@@ -109,165 +125,162 @@ class Param:
         return value
 
 
-def _p(*args, **kw) -> Param:
-    return Param(*args, **kw)
-
-
 TABLE: tuple[Param, ...] = (
     # --- Alchemy AO, artist parameters (the talk's blue) ---------------------------------
-    _p(
-        "r",
-        "r",
-        "Obscurance radius",
-        "m",
-        1.0,
-        0.0,
-        1e6,
+    Param(
+        name="r",
+        symbol="r",
+        label="Obscurance radius",
+        unit="m",
+        default=1.0,
+        lo=0.0,
+        hi=1e6,
         lo_open=True,
         log=True,
         doc="World-space radius of the sampling disk. Larger captures more scales, costs more "
         "cache misses. Default from the scene: R_FRACTION × bounding-box diagonal.",
     ),
-    _p(
-        "sigma",
-        "σ",
-        "Strength",
-        "m",
-        1.0,
-        0.0,
-        100.0,
+    Param(
+        name="sigma",
+        symbol="σ",
+        label="Strength",
+        unit="m",
+        default=1.0,
+        lo=0.0,
+        hi=1e6,
         log=False,
         doc="Strength multiplier σ (= π·u). Higher = darker shadowing, lower = lighter. σ = 0 "
         "gives A = 1. A length: scene default 1·(L/1 m), L the scene's default r.",
     ),
-    _p(
-        "k",
-        "k",
-        "Contrast",
-        "",
-        1.0,
-        0.01,
-        100.0,
+    Param(
+        name="k",
+        symbol="k",
+        label="Contrast",
+        unit="",
+        default=1.0,
+        lo=0.01,
+        hi=100.0,
         log=True,
         doc="Contrast exponent k. Higher = sharper obscurance transition, lower = blurrier.",
     ),
     # --- Alchemy AO, engine parameters (the talk's grey) ---------------------------------
-    _p(
-        "beta",
-        "β",
-        "Shadow bias",
-        "× depth",
-        1e-4,
-        0.0,
-        1.0,
+    Param(
+        name="beta",
+        symbol="β",
+        label="Shadow bias",
+        unit="× depth",
+        default=1e-4,
+        lo=0.0,
+        hi=1.0,
         group="engine",
         log=True,
         doc="Bias β: the term is v·n̂ − β·d (d the depth). Too high = offset obscurance, too "
         "low = self-shadowing (16-bit depth round-off).",
     ),
-    _p(
-        "epsilon",
-        "ε",
-        "Divide-by-zero guard",
-        "m²",
-        1e-5,
-        0.0,
-        1.0,
+    Param(
+        name="epsilon",
+        symbol="ε",
+        label="Divide-by-zero guard",
+        unit="m²",
+        default=1e-5,
+        lo=0.0,
+        hi=1e12,
         group="engine",
         log=True,
         doc="Added to v·v in the denominator. Scene default 1e-5·(L/1 m)².",
     ),
-    _p(
-        "s",
-        "s",
-        "Samples per pixel",
-        "",
-        12,
-        1,
-        MAX_SAMPLES,
+    Param(
+        name="s",
+        symbol="s",
+        label="Samples per pixel",
+        unit="",
+        default=12,
+        lo=1,
+        hi=MAX_SAMPLES,
         kind="define",
         type=int,
         group="engine",
         doc="Samples per pixel at full LOD (s = samples per band × bands). Higher = less "
         "variance, lower = faster. Recompiles the shader.",
     ),
-    _p(
-        "max_bands",
-        "B",
-        "Maximum bands",
-        "",
-        3,
-        1,
-        MAX_BANDS,
+    Param(
+        name="max_bands",
+        symbol="B",
+        label="Maximum bands",
+        unit="",
+        default=3,
+        lo=1,
+        hi=MAX_BANDS,
         kind="define",
         type=int,
         group="engine",
         doc="Shader LOD: samples are grouped into bands; each pixel evaluates 1..B bands by "
         "its projected radius r′. Samples per band = ceil(s / B).",
     ),
-    _p(
-        "lod",
-        "LOD",
-        "Shader LOD",
-        "",
-        True,
+    Param(
+        name="lod",
+        symbol="LOD",
+        label="Shader LOD",
+        unit="",
+        default=True,
         kind="define",
         type=bool,
         group="engine",
         doc="Choose the band count per pixel from r′ (off = every pixel takes all s samples, "
         "as on D3D9 which could not branch).",
     ),
-    _p(
-        "r_min_px",
-        "r′_min",
-        "LOD cut-off radius",
-        "px at 720p",
-        3.0,
-        0.0,
-        1024.0,
+    Param(
+        name="r_min_px",
+        symbol="r′_min",
+        label="LOD cut-off radius",
+        unit="px at 720p",
+        default=3.0,
+        lo=0.0,
+        hi=1024.0,
         group="engine",
         doc="Below this projected radius no samples are taken (A = 1), fading in over 1 px.",
     ),
-    _p(
-        "r_full_px",
-        "r′_full",
-        "LOD full radius",
-        "px at 720p",
-        64.0,
-        1.0,
-        8192.0,
+    Param(
+        name="r_full_px",
+        symbol="r′_full",
+        label="LOD full radius",
+        unit="px at 720p",
+        default=64.0,
+        lo=1.0,
+        hi=8192.0,
         group="engine",
         doc="Projected radius at which all B bands are evaluated: bands = ceil(B·r′/r′_full).",
     ),
-    _p(
-        "r_max_px",
-        "r′_max",
-        "Near-plane radius clamp",
-        "px at 720p",
-        256.0,
-        1.0,
-        16384.0,
+    Param(
+        name="r_max_px",
+        symbol="r′_max",
+        label="Near-plane radius clamp",
+        unit="px at 720p",
+        default=256.0,
+        lo=1.0,
+        hi=16384.0,
         group="engine",
         doc="r′ ← min(r′, r′_max): the talk's clamp very close to the near plane.",
     ),
-    _p(
-        "radius_cutoff",
-        "H(r−‖v‖)",
-        "Radius cut-off",
-        "",
-        False,
+    Param(
+        name="radius_cutoff",
+        symbol="H(r−‖v‖)",
+        label="Radius cut-off",
+        unit="",
+        default=False,
         type=bool,
         group="engine",
         doc="Multiply each sample by H(r − ‖v‖), the earlier form of the estimator.",
     ),
-    _p(
-        "ao_scale",
-        "s_AO",
-        "AO resolution scale",
-        "× resolution",
-        1.0,
-        0.5,
-        1.0,
+    Param(
+        name="ao_scale",
+        symbol="s_AO",
+        label="AO resolution scale",
+        unit="× resolution",
+        default=1.0,
+        lo=0.5,
+        hi=1.0,
+        choices=AO_SCALES,
         group="engine",
         stage="upsample",
         doc="1 = AO and filter at full resolution; 0.5 = on a half-size copy of the G-buffer "
@@ -275,12 +288,12 @@ TABLE: tuple[Param, ...] = (
         "to full resolution: about 4× fewer AO and filter pixels. Only 1 and 0.5.",
     ),
     # --- G-buffer --------------------------------------------------------------------------
-    _p(
-        "normals",
-        "n̂",
-        "Normals",
-        "",
-        "face",
+    Param(
+        name="normals",
+        symbol="n̂",
+        label="Normals",
+        unit="",
+        default="face",
         kind="define",
         type=str,
         choices=("face", "interpolated"),
@@ -288,12 +301,12 @@ TABLE: tuple[Param, ...] = (
         stage="gbuffer",
         doc="Face (geometric) normals avoid the banding that interpolated normals cause.",
     ),
-    _p(
-        "depth",
-        "z",
-        "Depth precision",
-        "",
-        "z32f",
+    Param(
+        name="depth",
+        symbol="z",
+        label="Depth precision",
+        unit="",
+        default="z32f",
         kind="define",
         type=str,
         choices=("z32f", "d32f", "d24", "d16"),
@@ -302,93 +315,93 @@ TABLE: tuple[Param, ...] = (
         doc="What the AO reads its camera-space z from: z32f = linear z in float32; d32f / d24 "
         "/ d16 = z reconstructed from a 32-bit float / 24-bit / 16-bit depth buffer value.",
     ),
-    _p(
-        "guard_band",
-        "g",
-        "Guard band",
-        "px at 720p",
-        20,
-        0,
-        256,
+    Param(
+        name="guard_band",
+        symbol="g",
+        label="Guard band",
+        unit="px at 720p",
+        default=20,
+        lo=0,
+        hi=256,
         type=int,
         group="gbuffer",
         stage="gbuffer",
         doc="Extra pixels rendered per side and cropped for display; scaled with height.",
     ),
     # --- Cross-bilateral reconstruction (§2) -----------------------------------------------
-    _p(
-        "filter_radius",
-        "R",
-        "Filter radius",
-        "taps",
-        6,
-        0,
-        8,
+    Param(
+        name="filter_radius",
+        symbol="R",
+        label="Filter radius",
+        unit="taps",
+        default=6,
+        lo=0,
+        hi=8,
         kind="define",
         type=int,
         group="filter",
         stage="bilateral",
         doc="Taps per side: width 2R+1 (4, 5, 6 → 9, 11, 13 px). 0 turns the filter off.",
     ),
-    _p(
-        "filter_step",
-        "h",
-        "Filter step",
-        "px",
-        1,
-        1,
-        4,
+    Param(
+        name="filter_step",
+        symbol="h",
+        label="Filter step",
+        unit="px",
+        default=1,
+        lo=1,
+        hi=4,
         type=int,
         group="filter",
         stage="bilateral",
         doc="Pixel distance between filter taps.",
     ),
-    _p(
-        "edge_sharpness",
-        "E",
-        "Edge sharpness",
-        "",
-        1.0,
-        0.0,
-        100.0,
+    Param(
+        name="edge_sharpness",
+        symbol="E",
+        label="Edge sharpness",
+        unit="",
+        default=1.0,
+        lo=0.0,
+        hi=100.0,
         group="filter",
         stage="bilateral",
         doc="Depth weight max(0, 1 − E·100·|n̂_C·(P_t − C)|/d): at E = 1 a tap 1 % of the depth "
         "off the centre's tangent plane gets no weight.",
     ),
-    _p(
-        "filter_normals",
-        "w_n",
-        "Normal-aware filter",
-        "",
-        False,
+    Param(
+        name="filter_normals",
+        symbol="w_n",
+        label="Normal-aware filter",
+        unit="",
+        default=False,
         type=bool,
         group="filter",
         stage="bilateral",
         doc="Also weight taps by max(0, 1 − E·(1 − n̂_t·n̂_C)).",
     ),
     # --- Composite -------------------------------------------------------------------------
-    _p(
-        "albedo",
-        "ρ",
-        "Albedo",
-        "",
-        0.8,
-        0.0,
-        1.0,
+    Param(
+        name="albedo",
+        symbol="ρ",
+        label="Albedo",
+        unit="",
+        default=0.8,
+        lo=0.0,
+        hi=1.0,
         group="view",
         stage="composite",
         doc="Base albedo of every surface under the sky/ground environment light.",
     ),
     # --- Volumetric Obscurance (Loos & Sloan 2010, line samples; algorithms.md §3) ---------
-    _p(
-        "vo_R",
-        "R",
-        "VO sphere radius",
-        "m",
-        1.0,
-        0.0,
-        1e6,
+    Param(
+        name="vo_R",
+        symbol="R",
+        label="VO sphere radius",
+        unit="m",
+        default=1.0,
+        lo=0.0,
+        hi=1e6,
         lo_open=True,
         log=True,
         group="vo",
@@ -396,55 +409,56 @@ TABLE: tuple[Param, ...] = (
         doc="Radius R of the sphere whose occupied volume is measured. Scene default: the "
         "same as r (R_FRACTION × bounding-box diagonal).",
     ),
-    _p(
-        "vo_samples",
-        "N",
-        "VO line samples",
-        "",
-        12,
-        2,
-        MAX_VO_SAMPLES,
+    Param(
+        name="vo_samples",
+        symbol="N",
+        label="VO line samples",
+        unit="",
+        default=12,
+        lo=2,
+        hi=MAX_VO_SAMPLES,
         kind="define",
+        step=2,
         type=int,
         group="vo",
         stage="vo",
         doc="Line samples per pixel, in symmetric pairs (u, −u): an even number. Higher = "
         "less noise, lower = faster. Recompiles the shader.",
     ),
-    _p(
-        "vo_lambda",
-        "λ",
-        "VO normal offset",
-        "× R",
-        0.25,
-        0.0,
-        0.5,
+    Param(
+        name="vo_lambda",
+        symbol="λ",
+        label="VO normal offset",
+        unit="× R",
+        default=0.25,
+        lo=0.0,
+        hi=0.5,
         group="vo",
         stage="vo",
         doc="The sphere's centre sits λ·R above the surface along n̂. 0 = centred on the "
         "surface; higher = less self-occlusion on curved surfaces, the contact shadow moves "
         "out from the crease.",
     ),
-    _p(
-        "vo_contrast",
-        "c",
-        "VO contrast",
-        "",
-        2.5,
-        0.0,
-        10.0,
+    Param(
+        name="vo_contrast",
+        symbol="c",
+        label="VO contrast",
+        unit="",
+        default=2.5,
+        lo=0.0,
+        hi=10.0,
         group="vo",
         stage="vo",
         doc="Strength: A = 1 − c·(VO − VO_p)/(1 − VO_p), VO_p the tangent plane's own volume. "
         "c = 1 is the paper's mapping (A = 2·(1 − VO) on a plane facing the camera); the "
         "default 2.5 (with λ = 0.25) darkens the default scene as much as the ray-traced AO.",
     ),
-    _p(
-        "vo_pairs",
-        "pairs",
-        "VO pair rejection",
-        "",
-        True,
+    Param(
+        name="vo_pairs",
+        symbol="pairs",
+        label="VO pair rejection",
+        unit="",
+        default=True,
         type=bool,
         group="vo",
         stage="vo",
@@ -452,14 +466,14 @@ TABLE: tuple[Param, ...] = (
         "(an occluder outside the sphere), count the pair as the tangent plane: fewer haloes.",
     ),
     # --- HBAO (Bavoil, Sainz, Dimitrov 2008; algorithms.md §4) ------------------------------
-    _p(
-        "hbao_R",
-        "R",
-        "HBAO radius",
-        "m",
-        1.0,
-        1e-6,
-        1e6,
+    Param(
+        name="hbao_R",
+        symbol="R",
+        label="HBAO radius",
+        unit="m",
+        default=1.0,
+        lo=1e-6,
+        hi=1e6,
         log=True,
         group="hbao",
         stage="hbao",
@@ -467,28 +481,28 @@ TABLE: tuple[Param, ...] = (
         "Scene default: the same as r. At least 1e-6 m (scene_defaults' floor), so the "
         "shader's 1/R² stays finite in float32.",
     ),
-    _p(
-        "hbao_directions",
-        "N_d",
-        "HBAO directions",
-        "",
-        8,
-        1,
-        MAX_HBAO_DIRECTIONS,
+    Param(
+        name="hbao_directions",
+        symbol="N_d",
+        label="HBAO directions",
+        unit="",
+        default=8,
+        lo=1,
+        hi=MAX_HBAO_DIRECTIONS,
         kind="define",
         type=int,
         group="hbao",
         stage="hbao",
         doc="Screen directions marched per pixel (8–16 typical). Recompiles the shader.",
     ),
-    _p(
-        "hbao_steps",
-        "N_s",
-        "HBAO steps",
-        "",
-        4,
-        1,
-        MAX_HBAO_STEPS,
+    Param(
+        name="hbao_steps",
+        symbol="N_s",
+        label="HBAO steps",
+        unit="",
+        default=4,
+        lo=1,
+        hi=MAX_HBAO_STEPS,
         kind="define",
         type=int,
         group="hbao",
@@ -496,52 +510,52 @@ TABLE: tuple[Param, ...] = (
         doc="Steps per direction at most (4–8 typical); fewer where the radius covers fewer "
         "pixels. Recompiles the shader.",
     ),
-    _p(
-        "hbao_angle_bias",
-        "θ_b",
-        "HBAO angle bias",
-        "°",
-        30.0,
-        0.0,
-        80.0,
+    Param(
+        name="hbao_angle_bias",
+        symbol="θ_b",
+        label="HBAO angle bias",
+        unit="°",
+        default=30.0,
+        lo=0.0,
+        hi=80.0,
         group="hbao",
         stage="hbao",
         doc="Added to the tangent angle: the horizon starts θ_b above the surface. Higher = "
         "less self-occlusion on tessellated surfaces, weaker creases.",
     ),
-    _p(
-        "hbao_attenuation",
-        "a",
-        "HBAO attenuation",
-        "",
-        1.0,
-        0.0,
-        1.0,
+    Param(
+        name="hbao_attenuation",
+        symbol="a",
+        label="HBAO attenuation",
+        unit="",
+        default=1.0,
+        lo=0.0,
+        hi=1.0,
         group="hbao",
         stage="hbao",
         doc="Falloff W(r) = 1 − a·r²/R²: 1 fades samples to 0 at R, 0 = no falloff.",
     ),
-    _p(
-        "hbao_contrast",
-        "c",
-        "HBAO contrast",
-        "",
-        2.0,
-        0.0,
-        10.0,
+    Param(
+        name="hbao_contrast",
+        symbol="c",
+        label="HBAO contrast",
+        unit="",
+        default=2.0,
+        lo=0.0,
+        hi=10.0,
         group="hbao",
         stage="hbao",
         doc="Strength: A = 1 − c/(1 − sin θ_b) · mean horizon occlusion. NVIDIA's sample used "
         "1.25; the default 2.0 darkens the default scene as much as the ray-traced AO.",
     ),
-    _p(
-        "hbao_max_radius_px",
-        "r′_max",
-        "HBAO max radius",
-        "px at 720p",
-        128.0,
-        1.0,
-        8192.0,
+    Param(
+        name="hbao_max_radius_px",
+        symbol="r′_max",
+        label="HBAO max radius",
+        unit="px at 720p",
+        default=128.0,
+        lo=1.0,
+        hi=8192.0,
         group="hbao",
         stage="hbao",
         doc="The projected radius is clamped to this many pixels (near the camera); scaled "
@@ -550,7 +564,19 @@ TABLE: tuple[Param, ...] = (
 )
 
 BY_NAME: Mapping[str, Param] = MappingProxyType({p.name: p for p in TABLE})
-# Convenience names accepted by --set and presets, resolved into table entries.
+# Convenience names accepted by --set and presets, resolved into table entries: the talk's
+# "samples/band" sets s = samples_per_band × max_bands.
+SAMPLES_PER_BAND = Param(
+    name="samples_per_band",
+    symbol="s/B",
+    label="Samples per band",
+    default=4,
+    lo=1,
+    hi=MAX_SAMPLES,
+    type=int,
+    group="engine",
+    doc="The talk's samples/band: sets s = samples_per_band × max_bands.",
+)
 ALIASES = {"samples_per_band": "s"}
 
 
@@ -583,16 +609,6 @@ class Params(Mapping):
                 f"max_bands = {full['max_bands']} > s = {full['s']}: every band needs at least "
                 "one sample; lower max_bands or raise s"
             )
-        if full["vo_samples"] % 2:
-            raise ParamError(
-                f"vo_samples = {full['vo_samples']}: VO samples come in symmetric pairs "
-                "(u, −u); use an even number"
-            )
-        if full["ao_scale"] not in AO_SCALES:
-            raise ParamError(
-                f"ao_scale = {full['ao_scale']:g}: must be 1 (full resolution) or 0.5 (half "
-                "resolution, upsampled)"
-            )
         object.__setattr__(self, "_values", MappingProxyType(full))
 
     def __setattr__(self, key, value):
@@ -618,7 +634,9 @@ class Params(Mapping):
     def __eq__(self, other):
         return isinstance(other, Params) and dict(self._values) == dict(other._values)
 
-    __hash__ = None
+    def __hash__(self):
+        # Immutable, so hashable: a parameter set keys caches (timings, compiled programs).
+        return hash(tuple(self._values.values()))
 
     def __repr__(self):
         return f"Params({dict(self._values)!r})"
@@ -631,7 +649,7 @@ class Params(Mapping):
 
     @property
     def samples_per_band(self) -> int:
-        return math.ceil(self.s / self.max_bands)
+        return derived.samples_per_band(self.s, self.max_bands)
 
     def diff(self, other: Params) -> dict[str, tuple[Any, Any]]:
         return {n: (self[n], other[n]) for n in self if self[n] != other[n]}
@@ -641,9 +659,7 @@ def resolve_aliases(changes: Mapping[str, Any], base: Mapping[str, Any]) -> dict
     """Turn convenience names into table entries: samples_per_band = s / max_bands."""
     out = dict(changes)
     if "samples_per_band" in out:
-        spb = Param(
-            "samples_per_band", "", "Samples per band", "", 4, 1, MAX_SAMPLES, type=int
-        ).coerce(out.pop("samples_per_band"))
+        spb = SAMPLES_PER_BAND.coerce(out.pop("samples_per_band"))
         bands = lookup("max_bands").coerce(out.get("max_bands", base.get("max_bands", 1)))
         out["s"] = spb * bands
     for key in out:
@@ -665,19 +681,67 @@ def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
     return out
 
 
-def scene_defaults(diagonal: float) -> dict[str, float]:
-    """r, σ and ε for a scene whose bounding box has this diagonal (metres); see module doc.
+# The shipped strength and guard as multiples of r: σ stands for π·u, a length, and ε is added to
+# v·v, an area, so both scale with r (module doc). The ratios come from the fit in
+# docs/speed-accuracy.md ("The shipped default").
+SIGMA_PER_R = 1.0
+EPSILON_PER_R2 = 1e-5
+# What follows r unless given: σ, ε and the VO and HBAO radii (every method measures the same
+# neighbourhood as Alchemy's r unless told otherwise).
+R_FOLLOWERS = ("sigma", "epsilon", "vo_R", "hbao_R")
 
-    The VO and HBAO radii (``vo_R``, ``hbao_R``) are the same r, so every method measures the
-    same neighbourhood unless told otherwise."""
-    r = max(R_FRACTION * diagonal, 1e-6)
+
+def follow_r(r: float) -> dict[str, float]:
+    """σ, ε, vo_R and hbao_R for an obscurance radius r (m): the values that keep A unchanged
+    when a scene and its r are scaled together."""
     return {
-        "r": r,
-        "sigma": min(1.0 * r, 100.0),
-        "epsilon": min(1e-5 * r * r, 1.0),
+        "sigma": min(SIGMA_PER_R * r, BY_NAME["sigma"].hi),
+        "epsilon": min(EPSILON_PER_R2 * r * r, BY_NAME["epsilon"].hi),
         "vo_R": r,
-        "hbao_R": r,
+        "hbao_R": max(r, BY_NAME["hbao_R"].lo),
     }
+
+
+def scene_defaults(diagonal: float) -> dict[str, float]:
+    """r and what follows it for a scene whose bounding box has this diagonal (metres):
+    r = R_FRACTION × diagonal (at least 1e-6 m), then :func:`follow_r`."""
+    r = max(R_FRACTION * diagonal, 1e-6)
+    return {"r": r, **follow_r(r)}
+
+
+def over(base: Mapping[str, Any], changes: Mapping[str, Any]) -> Params:
+    """``changes`` over ``base``. When the changes move r, each of σ, ε, vo_R and hbao_R that
+    they do not give and that still has the value following ``base``'s r follows the new r;
+    one that was edited stays. The one rule behind every layering of defaults."""
+    base = base if isinstance(base, Params) else Params(base)
+    changes = resolve_aliases(changes, {**base, **changes})
+    out = Params({**base, **changes})
+    if "r" not in changes:
+        return out
+    old, new = follow_r(base.r), follow_r(out.r)
+    moved = {
+        k: new[k]
+        for k in R_FOLLOWERS
+        if k not in changes and math.isclose(base[k], old[k], rel_tol=1e-9)
+    }
+    return out.replace(**moved)
+
+
+def layered(diagonal: float, *layers: Mapping[str, Any]) -> Params:
+    """Table < scene (:func:`scene_defaults`) < each of ``layers`` in turn (a preset, then
+    ``--set``): later layers win, and whatever no layer gives among σ, ε, vo_R and hbao_R
+    follows the final r (:func:`over`), so ``--set r=0.5`` alone keeps the look that
+    r = 0.5 m has. The CLI, the GUI and the stability matrix all layer through here."""
+    table = {p.name: p.default for p in TABLE}
+    given: dict[str, Any] = {}
+    for layer in layers:
+        given.update(resolve_aliases(layer, {**table, **given}))
+    return over(scene_defaults(diagonal), given)
+
+
+def with_r(params: Params, r: float) -> Params:
+    """``params`` with a new r and whatever still follows r following it (the r slider)."""
+    return over(params, {"r": r})
 
 
 def px_scale(height: int) -> float:
@@ -700,6 +764,14 @@ DEPTH_BITS = {"d16": 16, "d24": 24, "d32f": 24}
 # app/analysis/stability.py): 16-bit, β = 1e-4, near 0.5 m is exact out to the 129 m where the
 # LOD stops sampling; near 0.2 m darkens it by up to 0.02.
 DEPTH_SAFE_K = 64.0
+# A plane seen at a grazing angle hides most of that round-off; surfaces with relief do not.
+# There the depth step δ(d) = d²·(1/near − 1/far)/2^bits left over after the bias, δ − β·d,
+# measured against the AO radius r bounds the shift of A: on the ten scenes of assets/scenes
+# and the gear stage (d16/d24/d32f, near 1e-4 m to the file's, finite and infinite far, all
+# three algorithms, 160×90), mean |ΔA| vs z32f stayed under 0.9·(δ − β·d)/r at the distance
+# 99 % of the view's geometry lies within, so under DEPTH_STEP_TOL·r it stays under the 0.01
+# the stability matrix allows (every measured shift above 0.004 was flagged).
+DEPTH_STEP_TOL = 0.01
 
 
 def notices(
@@ -707,13 +779,20 @@ def notices(
     near: float | None = None,
     far: float | None = None,
     fov_y: float | None = None,
+    depth: float | None = None,
 ) -> list[str]:
     """Warnings, one sentence each with the fix, for combinations that stay finite but give
     wrong AO (the talk's 16-bit self-shadowing); [] when there is nothing to say.
 
     ``near``/``far`` (m) and ``fov_y`` (degrees) are the camera's; without ``near`` only
     camera-free checks run. The AO is sampled out to d_far = min(far, the depth where r′ falls
-    under r′_min = r·720/(2·tan(fov_y/2)·r_min_px), when the LOD is on)."""
+    under r′_min = r·720/(2·tan(fov_y/2)·r_min_px), when the LOD is on, ``depth``).
+
+    ``depth`` (m): how far the view's geometry reaches (the stability matrix passes the
+    distance 99 % of it lies within), when the caller knows it. Then surfaces with relief are
+    checked as well (:data:`DEPTH_STEP_TOL`), which a small object with a tiny near plane
+    needs; without it only the flat-plane rule (:data:`DEPTH_SAFE_K`) runs, so leave it None
+    for a view of one lone plane."""
     out = []
     bits = DEPTH_BITS.get(params["depth"])
     beta = float(params["beta"])
@@ -728,12 +807,32 @@ def notices(
     if fov_y is not None and params["lod"] and params["r_min_px"] > 0:
         t = math.tan(math.radians(fov_y) / 2.0)
         d_far = min(d_far, params["r"] * 720.0 / (2.0 * t * params["r_min_px"]))
+    if depth is not None and depth > 0:
+        d_far = min(d_far, float(depth))
+    other = "depth=d24" if bits == 16 else "depth=z32f"
+    # Relief first: where it fires it is the stronger statement (it needs ``depth``).
+    inv_far = 0.0 if far is None or not math.isfinite(far) or far <= near else 1.0 / far
+    if depth is not None and depth > 0 and math.isfinite(d_far):
+        d, r = d_far, float(params["r"])
+        step = d * d * (1.0 / near - inv_far) / 2.0**bits
+        if step - beta * d > DEPTH_STEP_TOL * r:
+            allowed = DEPTH_STEP_TOL * r + beta * d  # the step that would still be fine
+            near_min = 1.0 / (allowed * 2.0**bits / (d * d) + inv_far)
+            beta_min = (step - DEPTH_STEP_TOL * r) / d
+            out.append(
+                f"depth={params['depth']} with near = {near:g} m and beta = {beta:g}: at "
+                f"{d:.3g} m, as far as the view has geometry, the depth round-off ({step:.2g} m) "
+                f"exceeds the bias by {(step - beta * d) / r:.2g} r (r = {r:.3g} m; fine up to "
+                f"{DEPTH_STEP_TOL:g} r), so surfaces with relief shadow themselves; set "
+                f"near >= {near_min:.3g} m or beta >= {beta_min:.3g} or {other}"
+            )
+            return out
     d_safe = DEPTH_SAFE_K * beta * near * 2.0**bits
     if d_safe < d_far:
         scale = DEPTH_SAFE_K * 2.0**bits
         fixes = [f"near >= {d_far / (scale * beta):.3g} m" if beta > 0 else None]
         fixes += [f"beta >= {d_far / (scale * near):.3g}"]
-        fixes += ["depth=d24" if bits == 16 else "depth=z32f"]
+        fixes += [other]
         reach = "all depths" if math.isinf(d_far) else f"{d_far:.3g} m"
         where = f"beyond {d_safe:.3g} m" if beta > 0 else "at every depth (beta = 0)"
         out.append(

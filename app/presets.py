@@ -42,15 +42,18 @@ from pathlib import Path
 from typing import Any
 
 from app import PRESET_DIR
+from app.derived import band_sample_counts, gauss_weights, samples_per_band, spiral_turns
 from app.fileio import atomic_write_bytes
 from app.params import (
     ALIASES,
     BY_NAME,
     MAX_BANDS,
+    SAMPLES_PER_BAND,
     TABLE,
     Param,
     ParamError,
     Params,
+    over,
     resolve_aliases,
     scene_defaults,
 )
@@ -126,20 +129,14 @@ class Derived:
 
 
 def _band_samples(v):
-    from app.passes.alchemy import band_sample_counts
-
     return band_sample_counts(v["s"], v["max_bands"])
 
 
 def _spiral_turns(v):
-    from app.passes.alchemy import spiral_turns
-
     return [spiral_turns(n) for n in _band_samples(v)]
 
 
 def _gauss(v):
-    from app.passes.bilateral import gauss_weights
-
     return gauss_weights(v["filter_radius"])
 
 
@@ -148,7 +145,7 @@ DERIVED: tuple[Derived, ...] = (
     Derived(
         "samples_per_band",
         ("s", "max_bands"),
-        lambda v: math.ceil(v["s"] / v["max_bands"]),
+        lambda v: samples_per_band(v["s"], v["max_bands"]),
         {"type": "integer", "minimum": 1, "maximum": BY_NAME["s"].hi},
         'ceil(s / B): the talk\'s "samples/band".',
     ),
@@ -211,8 +208,9 @@ class Preset:
     path: Path | None = None
 
     def params(self, base: Mapping[str, Any] | None = None) -> Params:
-        """``base`` (e.g. the scene's r, σ, ε) < the table's defaults filled in < this preset."""
-        return Params({**(base or {}), **self.values})
+        """The table's defaults < ``base`` (e.g. the scene's r, σ, ε) < this preset; a preset
+        that sets r but not σ or ε moves them with r (:func:`app.params.over`)."""
+        return over(base or {}, self.values)
 
 
 def generator() -> dict[str, str]:
@@ -662,8 +660,7 @@ def _migrate_v1(doc: dict, where: str) -> Preset:
     dropped = []
     for name, value in params.items():
         if name in ALIASES:
-            spb = Param("samples_per_band", "", "", "", 1, 1, BY_NAME["s"].hi, type=int)
-            values[name] = field_value(spb, value, f"params.{name}", where)
+            values[name] = field_value(SAMPLES_PER_BAND, value, f"params.{name}", where)
             continue
         if name not in BY_NAME:
             valid = ", ".join([p.name for p in TABLE] + list(ALIASES))
@@ -790,8 +787,13 @@ def field_schema(p: Param) -> dict[str, Any]:
     elif p.type is str:
         s["type"] = "string"
         s["enum"] = list(p.choices)
+    elif p.choices:
+        s["type"] = "integer" if p.type is int else "number"
+        s["enum"] = [_num(c, p.type) for c in p.choices]
     else:
         s["type"] = "integer" if p.type is int else "number"
+        if p.step:
+            s["multipleOf"] = p.step
         if p.lo is not None:
             s["exclusiveMinimum" if p.lo_open else "minimum"] = _num(p.lo, p.type)
         if p.hi is not None:

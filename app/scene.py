@@ -60,7 +60,15 @@ import numpy as np
 
 from app.camera import Camera, fit_to_bounds
 
-__all__ = ["AlphaMask", "Mesh", "Scene", "SceneError", "SceneWarning", "load_scene"]
+__all__ = [
+    "AlphaMask",
+    "Mesh",
+    "Scene",
+    "SceneError",
+    "SceneWarning",
+    "load_scene",
+    "sample_scenes",
+]
 
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
@@ -734,6 +742,22 @@ def _world_mesh(prep: _Prepared, matrix: np.ndarray, name: str) -> Mesh:
 
 def _natural_key(s: str):
     return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", s)]
+
+
+def sample_scenes() -> list[Path]:
+    """The entry files of the sample scenes shipped in assets/scenes, one per folder, sorted
+    by folder name."""
+    from app import SAMPLE_SCENE_DIR
+
+    if not SAMPLE_SCENE_DIR.is_dir():
+        return []
+    return [
+        p
+        for d in sorted(SAMPLE_SCENE_DIR.iterdir())
+        if d.is_dir()
+        for p in sorted(d.iterdir())
+        if p.suffix.lower() in (".gltf", ".glb")
+    ]
 
 
 def load_scene(path: str | Path) -> Scene:

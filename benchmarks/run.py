@@ -3,7 +3,7 @@
     PYTHONPATH=. python3 benchmarks/run.py [--sizes 1280x720,640x360] [--rays 64] [--repeat 3]
         [--scenes gear,SampleBuilding,SDMacrossCityDiorama] [--out benchmarks/RESULTS.md]
 
-For each scene (the default gear stage and two shared scenes) and each size, in one run:
+For each scene (the default gear stage and two sample scenes) and each size, in one run:
 
 - every method on a ladder of sample budgets N = 4, 8, 16, 24 per pixel: Alchemy s = N (the
   shipped 3 LOD bands; fewer where r′ is small), VO N line samples, HBAO 4 directions × N/4
@@ -41,7 +41,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from app import DEFAULT_SCENE  # noqa: E402
+from app import DEFAULT_SCENE, SAMPLE_SCENE_DIR  # noqa: E402
 from app.analysis import metrics, sweep  # noqa: E402
 from app.analysis.bench import time_passes  # noqa: E402
 from app.gl.context import create_context, is_software, renderer_name  # noqa: E402
@@ -49,11 +49,10 @@ from app.params import Params, scene_defaults  # noqa: E402
 from app.pipeline import ALGOS, Pipeline  # noqa: E402
 from app.scene import load_scene  # noqa: E402
 
-SHARED = ROOT.parent / "shared" / "scenes"
 SCENES = {
     "gear": DEFAULT_SCENE,
-    "SampleBuilding": SHARED / "SampleBuilding" / "SampleBuilding.gltf",
-    "SDMacrossCityDiorama": SHARED / "SDMacrossCityDiorama" / "SDMacrossCityDiorama.glb",
+    "SampleBuilding": SAMPLE_SCENE_DIR / "SampleBuilding" / "SampleBuilding.gltf",
+    "SDMacrossCityDiorama": SAMPLE_SCENE_DIR / "SDMacrossCityDiorama" / "SDMacrossCityDiorama.glb",
 }
 BUDGETS = (4, 8, 16, 24)
 FILTER_RADII = (6, 2)  # the shipped R = 6 (13 px), and R = 2 (5 px)

@@ -129,15 +129,26 @@ def _segments(radius: float, lo: int = 12, hi: int = 128, chord: float = 0.02) -
     return int(np.clip(math.ceil(2.0 * math.pi * radius / chord), lo, hi))
 
 
+# Angles are compared on a grid of ANGLE_GRID rad. The topology then does not depend on the
+# last bit of arctan2, which differs between CPUs (a tooth and a hole vertex at the same angle
+# used to be ordered either way); a value would have to sit within an ulp of a half-grid point
+# to flip, and test_topology_survives_last_bit_noise checks it does not.
+ANGLE_GRID = 1e-9
+
+
+def _snap(a: np.ndarray) -> np.ndarray:
+    return np.round(np.asarray(a) / ANGLE_GRID) * ANGLE_GRID
+
+
 def _zipper(outer: np.ndarray, inner: np.ndarray) -> np.ndarray:
     """Triangulate the ring between two closed loops around the origin (both with increasing
     angle, any point counts): indices into vstack([outer, inner])."""
     n, q = len(outer), len(inner)
     two_pi = 2.0 * math.pi
     a0 = math.atan2(outer[0, 1], outer[0, 0])
-    ao = np.mod(np.arctan2(outer[:, 1], outer[:, 0]) - a0, two_pi)
+    ao = np.mod(_snap(np.arctan2(outer[:, 1], outer[:, 0]) - a0), two_pi)
     ao[0] = 0.0
-    ai = np.mod(np.arctan2(inner[:, 1], inner[:, 0]) - a0, two_pi)
+    ai = np.mod(_snap(np.arctan2(inner[:, 1], inner[:, 0]) - a0), two_pi)
     start = int(np.argmin(ai))
     order = np.roll(np.arange(q), -start)
     ai = np.unwrap(ai[order], period=two_pi)

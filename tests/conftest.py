@@ -10,9 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from app import ROOT
-
-SHARED_SCENES = ROOT.parent / "shared" / "scenes"
+from app import SAMPLE_SCENE_DIR
 
 
 @pytest.fixture(scope="session")
@@ -67,15 +65,20 @@ def make_pipeline(ctx, programs):
         p.release()
 
 
-def shared_scene_files() -> list[Path]:
-    if not SHARED_SCENES.is_dir():
-        raise FileNotFoundError(
-            f"the shared test scenes are missing: expected {SHARED_SCENES} beside the repo"
-        )
-    files = []
-    for d in sorted(SHARED_SCENES.iterdir()):
-        files += sorted(d.glob("*.gltf")) + sorted(d.glob("*.glb"))
+def sample_scene_files() -> list[Path]:
+    """The ten sample scenes in assets/scenes; the suite covers every one of them."""
+    from app.scene import sample_scenes
+
+    files = sample_scenes()
+    if len(files) != 10:
+        raise FileNotFoundError(f"expected the 10 sample scenes in {SAMPLE_SCENE_DIR}")
     return files
+
+
+def sample_scene(name: str) -> Path:
+    """The entry file of one sample scene, by folder name (e.g. "SciFiHelmet")."""
+    (path,) = [p for p in sample_scene_files() if p.parent.name == name]
+    return path
 
 
 def gl_rows(a):
@@ -88,7 +91,7 @@ def helmet():
     """SciFiHelmet: a real scene with crevices at several scales, for the oracle tests."""
     from app.scene import load_scene
 
-    return load_scene(SHARED_SCENES / "SciFiHelmet" / "SciFiHelmet.gltf")
+    return load_scene(sample_scene("SciFiHelmet"))
 
 
 def helmet_camera(scene):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.passes.alchemy import band_sample_counts, spiral_turns
+from app.derived import band_sample_counts, spiral_turns
 
 f32 = np.float32
 AMBIGUOUS_PX = 1e-3
@@ -102,7 +102,7 @@ def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float,
 
 
 def gauss(radius: int) -> np.ndarray:
-    from app.passes.bilateral import gauss_weights
+    from app.derived import gauss_weights
 
     return np.array(gauss_weights(radius), f32)
 

@@ -111,7 +111,7 @@ def upsample_oracle(value_lo, pos_lo, pos, nrm, edge_sharpness):
 
 def test_ao_scale_takes_only_one_and_one_half():
     assert Params({"ao_scale": 0.5}).ao_scale == 0.5
-    with pytest.raises(ParamError, match="ao_scale = 0.75: must be 1 .* or 0.5"):
+    with pytest.raises(ParamError, match="ao_scale = 0.75: must be one of 1, 0.5"):
         Params({"ao_scale": 0.75})
     with pytest.raises(ParamError, match="ao_scale = 0.25"):
         Params({"ao_scale": 0.25})

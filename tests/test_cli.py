@@ -13,8 +13,10 @@ from app import ROOT, cli
 from app.gl import context
 from app.gl.context import GLUnavailable
 
-HELMET = ROOT.parent / "shared" / "scenes" / "SciFiHelmet" / "SciFiHelmet.gltf"
-TOYCAR = ROOT.parent / "shared" / "scenes" / "ToyCar" / "ToyCar.gltf"
+from conftest import sample_scene
+
+HELMET = sample_scene("SciFiHelmet")
+TOYCAR = sample_scene("ToyCar")
 
 
 def run(argv, capsys):

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app import ROOT, cli
+from app import cli
 
-HELMET = ROOT.parent / "shared" / "scenes" / "SciFiHelmet" / "SciFiHelmet.gltf"
+from conftest import sample_scene
+
+HELMET = sample_scene("SciFiHelmet")
 
 
 @pytest.fixture(autouse=True)

@@ -132,6 +132,41 @@ def test_build_is_deterministic(gen):
         assert np.array_equal(p.idx, q.idx), name
 
 
+class _LastBitNoise:
+    """numpy or math with sin, cos and arctan2 off by one ulp, as on another CPU's libm."""
+
+    def __init__(self, module, rng):
+        self._module, self._rng = module, rng
+
+    def __getattr__(self, name):
+        f = getattr(self._module, name)
+        if name not in ("sin", "cos", "arctan2", "atan2"):
+            return f
+
+        def noisy(*args):
+            y = np.asarray(f(*args), dtype=np.float64)
+            step = self._rng.choice([-np.inf, np.inf], size=y.shape)
+            out = np.nextafter(y, step)
+            return float(out) if np.ndim(out) == 0 else out
+
+        return noisy
+
+
+def test_topology_survives_last_bit_noise(gen, monkeypatch):
+    """The triangles do not depend on the last bit of sin, cos or arctan2 (which differ
+    between Intel and AMD): with one-ulp noise on every call the indices stay the same and
+    the positions move by float round-off only."""
+    clean = gen.build()
+    rng = np.random.default_rng(7)
+    monkeypatch.setattr(gen, "np", _LastBitNoise(np, rng))
+    monkeypatch.setattr(gen, "math", _LastBitNoise(math, rng))
+    noisy = gen.build()
+    assert [n for n, _ in clean] == [n for n, _ in noisy]
+    for (name, p), (_, q) in zip(clean, noisy, strict=True):
+        assert np.array_equal(p.idx, q.idx), f"{name}: topology moved with last-bit noise"
+        assert np.allclose(p.pos, q.pos, rtol=0.0, atol=1e-9), name
+
+
 def test_committed_glb_is_up_to_date(gen, tmp_path):
     """The committed asset is what the generator writes (floats to float32 round-off, since
     numpy's sin/cos may differ in the last bit between CPUs)."""

@@ -32,7 +32,8 @@ def test_every_entry_is_complete_and_its_default_valid():
     [
         ("r", -1, r"r = -1: must be a number in \(0, 1e\+06\] \(m\)"),
         ("r", 0, r"r = 0: must be"),
-        ("sigma", 101, r"sigma = 101"),
+        ("sigma", 2e6, r"sigma = 2e\+06: must be a number in \[0, 1e\+06\] \(m\)"),
+        ("sigma", -0.5, r"sigma = -0.5"),
         ("k", 0.0, r"k = 0"),
         ("s", 2.5, r"must be an integer"),
         ("s", 97, r"s = 97"),
@@ -99,9 +100,20 @@ def test_any_float_is_accepted_exactly_when_in_range(name, value):
         math.isfinite(value)
         and (p.lo is None or (value > p.lo if p.lo_open else value >= p.lo))
         and (p.hi is None or value <= p.hi)
+        and (not p.choices or value in p.choices)
     )
     if in_range:
         assert Params({name: value})[name] == value
     else:
         with pytest.raises(ParamError, match=name):
             Params({name: value})
+
+
+def test_choices_and_steps_come_from_the_table():
+    assert BY_NAME["ao_scale"].choices == (1.0, 0.5)
+    assert BY_NAME["ao_scale"].range_text() == "one of 1, 0.5 (× resolution)"
+    with pytest.raises(ParamError, match=r"ao_scale = 0.75: must be one of 1, 0.5"):
+        Params({"ao_scale": 0.75})
+    assert Params({"vo_samples": 4}).vo_samples == 4
+    with pytest.raises(ParamError, match=r"vo_samples = 5: must be an even integer in \[2, 64\]"):
+        Params({"vo_samples": 5})

@@ -20,7 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from app import DEFAULT_SCENE, PRESET_DIR, ROOT, cli
+from app import DEFAULT_SCENE, PRESET_DIR, ROOT, cli, frontend
 from app import presets as P
 from app.camera import Camera, proj_scale
 from app.commands import preset as preset_cmd
@@ -345,7 +345,7 @@ _DELETE = object()
     [
         ("ao.r", -1, r"^x\.json: ao\.r = -1: must be a number in \(0, 1e\+06\] \(m\)$"),
         ("ao.r", "0.5", r'ao\.r = "0\.5": must be a number in \(0, 1e\+06\] \(m\), not a string'),
-        ("ao.sigma", None, r"ao\.sigma = null: must be a number in \[0, 100\] \(m\), not null"),
+        ("ao.sigma", None, r"ao\.sigma = null: must be a number in \[0, 1e\+06\] \(m\), not null"),
         ("lod.lod", 1, r"lod\.lod = 1: must be true or false, not a number"),
         ("lod.s", 2.5, r"lod\.s = 2\.5: must be an integer in \[1, 96\]"),
         ("gbuffer.normals", "smooth", r"gbuffer\.normals = 'smooth': must be one of face"),
@@ -398,8 +398,8 @@ def test_version_1_is_migrated_with_a_notice_and_the_cli_prints_it(tmp_path):
     assert "format version 1 read and migrated to version 2" in note
     assert "albedo, vo_R: tool state" in note and "--force" in note
     said: list[str] = []
-    args = SimpleNamespace(preset=old, set=["k=3"])
-    params = cli.resolve_params(args, SimpleNamespace(diagonal=10.0), say=said.append)
+    scene = SimpleNamespace(diagonal=10.0)
+    params = frontend.resolve_params(scene, old, ["k=3"], say=said.append)
     assert said[0] == note and params.s == 4 and params.k == 3.0 and params.sigma == 2.0
     assert params.r == SCENE["r"]  # not in the preset: the scene's
     with pytest.raises(P.PresetError, match=r"old\.json: params\.s = 0: must be an integer"):

@@ -20,7 +20,7 @@ import app
 from app.camera import perspective
 from app.scene import AlphaMask, Mesh, Scene, SceneError, SceneWarning, load_scene
 
-SCENES = Path(app.ROOT).parent / "shared" / "scenes"
+SCENES = app.SAMPLE_SCENE_DIR
 
 
 def _entries() -> list[Path]:
@@ -41,8 +41,7 @@ ENTRIES = _entries()
 def _scenes_dir() -> Path:
     if not SCENES.is_dir():
         pytest.fail(
-            f"shared scenes not found at {SCENES}: the tests expect the repository's sibling "
-            "folder shared/scenes (copy shared/ next to the repo clone)",
+            f"sample scenes not found at {SCENES}: they ship with the repository",
             pytrace=False,
         )
     return SCENES
@@ -51,7 +50,7 @@ def _scenes_dir() -> Path:
 def _scene_path(name: str) -> Path:
     p = _scenes_dir() / name
     if not p.is_file():
-        pytest.fail(f"shared scene {p} is missing", pytrace=False)
+        pytest.fail(f"sample scene {p} is missing", pytrace=False)
     return p
 
 
@@ -65,7 +64,7 @@ def _load(path: Path) -> Scene:
 
 
 def _readme_triangles() -> dict[str, tuple[int, int]]:
-    """Scene folder → (unique, instanced) triangles, from the table in shared/scenes/README.md."""
+    """Scene folder → (unique, instanced) triangles, from the table in assets/scenes/README.md."""
     text = (_scenes_dir() / "README.md").read_text(encoding="utf-8")
     rows = [
         [c.strip() for c in line.strip().strip("|").split("|")]
@@ -179,11 +178,11 @@ def _quiet_load(path: Path) -> Scene:
 
 
 # --------------------------------------------------------------------------------------------
-# Every shared scene
+# Every sample scene
 # --------------------------------------------------------------------------------------------
 
 
-def test_shared_scenes_present():
+def test_sample_scenes_present():
     d = _scenes_dir()
     folders = [p for p in d.iterdir() if p.is_dir() and p.name != "LICENSES"]
     assert folders, f"no scene folders in {d}"
@@ -194,7 +193,7 @@ def test_shared_scenes_present():
 
 
 @pytest.mark.parametrize("entry", ENTRIES or [None], ids=lambda p: p.parent.name if p else "none")
-def test_shared_scene_loads(entry, recwarn):
+def test_sample_scene_loads(entry, recwarn):
     _scenes_dir()
     s = _load(entry)
     assert isinstance(s, Scene) and s.meshes
@@ -226,7 +225,7 @@ def test_shared_scene_loads(entry, recwarn):
 
 
 @pytest.mark.parametrize("entry", ENTRIES or [None], ids=lambda p: p.parent.name if p else "none")
-def test_shared_scene_load_is_fast_and_quiet(entry, capfd):
+def test_sample_scene_load_is_fast_and_quiet(entry, capfd):
     _scenes_dir()
     load_scene(entry)  # warm (imports, OS file cache)
     t = time.perf_counter()
@@ -263,7 +262,7 @@ def test_samplebuilding_nan_normals_are_repaired():
     assert s.triangle_count == 23388
 
 
-def test_shared_scene_normals_come_from_the_file():
+def test_sample_scene_normals_come_from_the_file():
     import trimesh
 
     p = _scene_path("ToyCar/ToyCar.gltf")

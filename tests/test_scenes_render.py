@@ -1,4 +1,4 @@
-"""Every shared scene renders with finite AO in [0, 1]; alpha-tested cards occlude only where
+"""Every sample scene renders with finite AO in [0, 1]; alpha-tested cards occlude only where
 opaque; golden images of the default scene."""
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ from app import DEFAULT_SCENE, ROOT
 from app.params import Params, scene_defaults
 from app.scene import load_scene
 
-from conftest import shared_scene_files
+from conftest import sample_scene, sample_scene_files
 
 GOLDEN = ROOT / "tests" / "golden"
 UPDATE = os.environ.get("AOSTUDIO_UPDATE_GOLDEN") == "1"
 
 
-@pytest.mark.parametrize("path", shared_scene_files(), ids=lambda p: p.parent.name)
-def test_shared_scene_renders_finite_ao_in_unit_range(make_pipeline, path):
+@pytest.mark.parametrize("path", sample_scene_files(), ids=lambda p: p.parent.name)
+def test_sample_scene_renders_finite_ao_in_unit_range(make_pipeline, path):
     scene = load_scene(path)
     params = Params(scene_defaults(scene.diagonal))
     pipe = make_pipeline(scene, (128, 72), params)
@@ -41,9 +41,7 @@ def test_shared_scene_renders_finite_ao_in_unit_range(make_pipeline, path):
 
 
 def test_alpha_masked_cards_occlude_only_where_opaque(make_pipeline):
-    scene = load_scene(
-        ROOT.parent / "shared" / "scenes" / "GlassVaseFlowers" / "GlassVaseFlowers.gltf"
-    )
+    scene = load_scene(sample_scene("GlassVaseFlowers"))
     masked = [m for m in scene.meshes if m.alpha is not None]
     assert masked, "GlassVaseFlowers has MASK materials"
     opaque = dataclasses.replace(

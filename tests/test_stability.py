@@ -16,6 +16,7 @@ from app import DEFAULT_SCENE, cli
 from app import params as P
 from app.analysis import stability as S
 from app.camera import Camera, perspective
+from app.derived import band_sample_counts
 from app.params import TABLE, Params, notices, scene_defaults
 from app.passes import alchemy as alchemy_pass
 from app.passes import bilateral as bilateral_pass
@@ -391,9 +392,7 @@ def test_alchemy_and_filter_oracles_give_finite_a_in_unit_range(params, seed, px
     pos, nrm, info, scale = _gbuffer(seed)
     A, spp, _ = oracle.alchemy(pos, nrm, params, scale, px)
     assert _in_unit(A)
-    assert np.isin(
-        spp, [0, *alchemy_pass.band_sample_counts(params["s"], params["max_bands"])]
-    ).all()
+    assert np.isin(spp, [0, *band_sample_counts(params["s"], params["max_bands"])]).all()
     if params["sigma"] == 0:
         assert (A == 1).all()
     with np.errstate(over="ignore"):  # E·100·plane overflows to inf at 1e4 m: weight 0

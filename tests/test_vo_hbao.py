@@ -1,5 +1,5 @@
 """Volumetric Obscurance and HBAO: shaders against numpy oracles, analytic cases, the shared
-filter, the pipeline's algorithm selection, and every shared scene."""
+filter, the pipeline's algorithm selection, and every sample scene."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from app.scene import load_scene
 from app.synthetic import box, flat_plane, make_scene, wall_on_floor
 
 import oracle
-from conftest import gl_rows, helmet_camera, shared_scene_files
+from conftest import gl_rows, helmet_camera, sample_scene_files
 
 SCREEN_SPACE = ("vo", "hbao")
 
@@ -238,8 +238,8 @@ def test_vo_samples_come_in_pairs():
     np.testing.assert_allclose(r2, (np.arange(6) + 0.5) / 6, atol=1e-6)
 
 
-@pytest.mark.parametrize("path", shared_scene_files(), ids=lambda p: p.parent.name)
-def test_finite_and_in_range_on_every_shared_scene(make_pipeline, path):
+@pytest.mark.parametrize("path", sample_scene_files(), ids=lambda p: p.parent.name)
+def test_finite_and_in_range_on_every_sample_scene(make_pipeline, path):
     scene = load_scene(path)
     pipe = make_pipeline(scene, (96, 54), Params(scene_defaults(scene.diagonal)))
     pipe.render(scene.default_camera(96 / 54), algos=ALGOS)

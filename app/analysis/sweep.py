@@ -47,7 +47,7 @@ import numpy as np
 from app.analysis import metrics, reference
 from app.analysis.bench import time_passes
 from app.camera import Camera
-from app.params import ALIASES, MAX_SAMPLES, Param, ParamError, Params, lookup
+from app.params import ALIASES, SAMPLES_PER_BAND, ParamError, Params, lookup
 from app.pipeline import ALGOS, Pipeline
 
 # The truth each method is scored against: the falloff its estimator implies (reference.py).
@@ -92,7 +92,7 @@ def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
         if name in grid:
             raise ParamError(f"--grid {name}: given twice; list every value in one --grid")
         if name in ALIASES:  # samples_per_band: checked like --set does, resolved per point
-            param = Param(name, "", "Samples per band", "", 4, 1, MAX_SAMPLES, type=int)
+            param = SAMPLES_PER_BAND
         else:
             param = lookup(name)
         out = []

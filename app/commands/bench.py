@@ -16,7 +16,7 @@ import sys
 
 
 def parse_algos(text: str) -> tuple[str, ...]:
-    from app.cli import UsageError
+    from app.commands.options import UsageError
     from app.pipeline import ALGOS
 
     algos = tuple(a.strip() for a in text.split(",") if a.strip())
@@ -27,7 +27,7 @@ def parse_algos(text: str) -> tuple[str, ...]:
 
 
 def register(sub) -> None:
-    from app.cli import add_scene_options
+    from app.commands.options import add_scene_options
 
     p = sub.add_parser("bench", help="time G-buffer, AO and filter per algorithm on one frame")
     add_scene_options(p)
@@ -50,7 +50,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from app.analysis.bench import time_passes
-    from app.cli import UsageError, load_scene_arg, resolve_camera, resolve_params
+    from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context
     from app.pipeline import Pipeline
 
@@ -58,9 +58,7 @@ def run(args) -> int:
     if args.repeat < 1:
         raise UsageError(f"--repeat {args.repeat}: must be >= 1")
     say = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
-    scene = load_scene_arg(args.scene)
-    params = resolve_params(args, scene, say=say)
-    camera = resolve_camera(args, scene, args.size)
+    scene, camera, params = scene_setup(args, say=say)
     ctx = create_context()
     try:
         pipe = Pipeline(ctx, scene, args.size, params)

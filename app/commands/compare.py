@@ -14,7 +14,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from app.cli import add_scene_options
+    from app.commands.options import add_scene_options
 
     p = sub.add_parser("compare", help="Alchemy vs VO vs HBAO vs the ray-traced reference")
     add_scene_options(p, default_size=(640, 360))
@@ -41,7 +41,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from app.analysis.compare import run_compare
-    from app.cli import UsageError, load_scene_arg, resolve_camera, resolve_params
+    from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context
 
     for flag, n in (
@@ -51,9 +51,7 @@ def run(args) -> int:
     ):
         if n < 1:
             raise UsageError(f"{flag} {n}: must be >= 1")
-    scene = load_scene_arg(args.scene)
-    camera = resolve_camera(args, scene, args.size)
-    params = resolve_params(args, scene, camera=camera)
+    scene, camera, params = scene_setup(args)
     ctx = create_context()
     try:
         run_compare(

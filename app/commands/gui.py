@@ -2,7 +2,7 @@
 [--window WxH] [--screenshot FILE]``: the artist tuning GUI.
 
 The scene, parameters and camera are resolved exactly as ``aostudio render`` resolves them
-(:func:`app.cli.resolve_params`, :func:`app.cli.resolve_camera`), so the first frame in the
+(:mod:`app.frontend`), so the first frame in the
 window is the frame ``render`` writes. ``--screenshot FILE`` renders until the views have
 settled at full resolution, writes a PNG of the whole window and exits. Without an X or Wayland
 display, ``--screenshot`` runs on GLFW's null platform with an EGL context (no window at all).
@@ -14,7 +14,7 @@ import argparse
 import os
 from pathlib import Path
 
-from app.cli import UsageError, _size, add_scene_options, has_display
+from app.commands.options import UsageError, add_scene_options, has_display, parse_size
 
 
 def register(subparsers) -> None:
@@ -26,7 +26,7 @@ def register(subparsers) -> None:
     add_scene_options(p)
     p.add_argument(
         "--window",
-        type=_size,
+        type=parse_size,
         default=(1280, 800),
         metavar="WxH",
         help="window size in screen pixels (default 1280x800)",
@@ -38,6 +38,13 @@ def register(subparsers) -> None:
         help="render until the views settle, write a PNG of the window, and exit",
     )
     p.set_defaults(func=cmd_gui)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """``aostudio gui`` options alone (for ``aostudio`` with no arguments and the GUI self-test)."""
+    ap = argparse.ArgumentParser(prog="aostudio")
+    register(ap.add_subparsers(dest="command"))
+    return ap.parse_args(["gui", *argv])
 
 
 def cmd_gui(args: argparse.Namespace) -> int:
@@ -72,10 +79,3 @@ def use_null_platform() -> None:
     if not glfw.init():
         raise UsageError("GLFW's null platform did not start; run under xvfb-run instead")
     glfw.window_hint(glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API)
-
-
-def open_default() -> int:
-    """``aostudio`` with no arguments and a display: the GUI on the default scene."""
-    from app.cli import build_parser
-
-    return cmd_gui(build_parser().parse_args(["gui"]))

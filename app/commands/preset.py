@@ -20,9 +20,10 @@ from app.params import (
     R_FRACTION,
     ParamError,
     Params,
+    layered,
+    over,
     parse_assignments,
     resolve_aliases,
-    scene_defaults,
 )
 
 DOC_PATH = ROOT / "docs" / "presets.md"
@@ -125,15 +126,10 @@ def cmd_validate(args) -> int:
     return 1 if bad else 0
 
 
-def _scene_r(path: Path) -> tuple[dict, str]:
+def _scene_diagonal(path: Path) -> float:
     from app.scene import load_scene
 
-    scene = load_scene(path)
-    derived = scene_defaults(scene.diagonal)
-    return derived, (
-        f"r, sigma, epsilon scaled to {path} (r = {derived['r']:.4g} m, "
-        f"{100 * R_FRACTION:g} % of its {scene.diagonal:.4g} m diagonal)"
-    )
+    return load_scene(path).diagonal
 
 
 def export_document(
@@ -174,21 +170,33 @@ def export_document(
         origin.append(" ".join(f"--set {a}" for a in assignments))
     unset = [n for n in P.SCENE_SCALED if n not in given]
     scope = "profile" if profile else "engine"
-    scaled: dict = {}
+    params = Params(given)
     if unset and scope == "engine":
+        # The one layering (app.params.layered): what is unset follows r, and r, when unset
+        # too, comes from the scene; with no scene, from the table's metre-scale r = 1 m.
+        followers = [n for n in unset if n != "r"]
         if scene is not None:
-            derived, how = _scene_r(scene)
-            scaled = {k: derived[k] for k in unset}
-            origin.append(how.replace("r, sigma, epsilon", ", ".join(unset)))
-        else:
-            how = ", ".join(f"{n} = {BY_NAME[n].default:g}" for n in unset)
+            diagonal = _scene_diagonal(scene)
+            params = layered(diagonal, given)
+            if "r" in unset:
+                origin.append(
+                    f"r = {params.r:.4g} m ({100 * R_FRACTION:g} % of the {diagonal:.4g} m "
+                    f"diagonal of {scene})"
+                )
+        elif "r" in unset:
+            params = over(Params(), given)
+            how = ", ".join(f"{n} = {params[n]:g}" for n in unset)
             say(
-                f"notice: {', '.join(unset)} not set: using the table defaults ({how}; the "
-                "talk's metre-scale values). Pass --scene SCENE to scale them to a scene, or "
+                f"notice: {', '.join(unset)} not set: using the table defaults ({how}; "
+                "metre-scale values). Pass --scene SCENE to scale them to a scene, or "
                 "--set them."
             )
             origin.append(f"{', '.join(unset)}: table defaults")
-    params = Params({**scaled, **given})
+            followers = []
+        else:
+            params = over(Params(), given)
+        if followers:
+            origin.append(f"{', '.join(followers)} follow r = {params.r:.4g} m")
     if scope == "engine":
         values = {n: params[n] for n in P.EXPORTED}
     else:

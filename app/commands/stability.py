@@ -5,7 +5,9 @@ aostudio stability [SCENE] [camera options] [--size WxH] [--large WxH|none] [--a
 
 Writes DIR/report.md and DIR/report.html (the same table, with thumbnails from DIR/thumbs/),
 DIR/overview.png (every thumbnail on one sheet, failures framed in red) and DIR/results.json.
-Exit status 0 when every case passes, 1 when any fails or errors.
+A case whose expectation cannot apply to the scene (no geometry at the frame edge, none left
+between the clip planes) is ``n/a``, with the reason, and is no failure. Exit status 0 when no
+case fails, 1 when any fails or errors.
 """
 
 from __future__ import annotations
@@ -23,11 +25,12 @@ from app.analysis import stability as S
 
 DEFAULT_SIZE = (320, 180)
 DEFAULT_LARGE = (4096, 4096)
-VERDICT_MARK = {"pass": "pass", "FAIL": "**FAIL**", "error": "**error**"}
+VERDICT_MARK = {"pass": "pass", "n/a": "n/a", "FAIL": "**FAIL**", "error": "**error**"}
+PROBLEMS = ("FAIL", "error")  # the verdicts that make the exit status 1
 
 
 def register(subparsers) -> None:
-    from app.cli import _size, add_scene_options
+    from app.commands.options import add_scene_options, parse_size
 
     p = subparsers.add_parser(
         "stability",
@@ -40,7 +43,7 @@ def register(subparsers) -> None:
     add_scene_options(p, default_size=DEFAULT_SIZE)  # the matrix is many frames: keep it small
     p.add_argument(
         "--large",
-        type=lambda t: None if t.lower() == "none" else _size(t),
+        type=lambda t: None if t.lower() == "none" else parse_size(t),
         default=DEFAULT_LARGE,
         metavar="WxH|none",
         help="the large-target case's size (default 4096x4096; 8192x8192 takes about "
@@ -64,7 +67,7 @@ def register(subparsers) -> None:
 
 
 def cmd_stability(args) -> int:
-    from app.cli import UsageError, load_scene_arg, resolve_camera, resolve_params
+    from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context, renderer_name
 
     algos = S.algorithms()
@@ -77,9 +80,7 @@ def cmd_stability(args) -> int:
     cases = [c for c in S.CASES if not args.only or any(t in c.name for t in args.only)]
     if not cases:
         raise UsageError(f"--only {args.only}: no case matches; names: {', '.join(S.BY_NAME)}")
-    scene = load_scene_arg(args.scene)
-    camera = resolve_camera(args, scene, args.size)
-    params = resolve_params(args, scene, camera=camera)
+    scene, camera, params = scene_setup(args)
     inputs = S.Inputs(scene, camera, params, tuple(args.size), args.large or DEFAULT_LARGE)
     ctx = create_context()
     t0 = time.perf_counter()
@@ -105,13 +106,18 @@ def cmd_stability(args) -> int:
         "params": params,
     }
     path = write_report(args.out, results, meta)
-    counts = S.summary(results)
-    print(
-        f"{len(results)} checks: {counts['pass']} pass, {counts['FAIL']} FAIL, "
-        f"{counts['error']} error ({elapsed:.0f} s)"
-    )
+    print(f"{summary_line(results)} ({elapsed:.0f} s)")
     print(path)
-    return 0 if counts["FAIL"] == 0 and counts["error"] == 0 else 1
+    return 1 if any(r.verdict in PROBLEMS for r in results) else 0
+
+
+def summary_line(results) -> str:
+    """ "130 checks: 120 pass, 10 n/a, 0 FAIL, 0 error": n/a counted apart, never as a failure."""
+    c = S.summary(results)
+    return (
+        f"{len(results)} checks: {c['pass']} pass, {c['n/a']} n/a, {c['FAIL']} FAIL, "
+        f"{c['error']} error"
+    )
 
 
 def _progress():
@@ -120,7 +126,8 @@ def _progress():
     def show(i, n, res):
         line = f"[{i:3d}/{n}] {res.verdict:5s} {res.algo:7s} {res.case} ({res.seconds:.2f} s)"
         if tty:
-            sys.stderr.write("\r\033[K" + line + ("\n" if i == n or res.verdict != "pass" else ""))
+            keep = i == n or res.verdict in PROBLEMS
+            sys.stderr.write("\r\033[K" + line + ("\n" if keep else ""))
         else:
             sys.stderr.write(line + "\n")
         sys.stderr.flush()
@@ -216,7 +223,8 @@ def write_report(out_dir: Path, results, meta) -> Path:
 
 def overview(results, algos, tile_h: int = 72) -> np.ndarray:
     """One picture of the whole matrix: a row per case, a column per algorithm, each tile the
-    case's thumbnail with its verdict (a red frame when it did not pass)."""
+    case's thumbnail with its verdict (a red frame when it failed, a grey one when n/a; "—"
+    where the case does not run for that algorithm)."""
     from PIL import Image, ImageDraw
 
     from app.views import _font
@@ -239,7 +247,7 @@ def overview(results, algos, tile_h: int = 72) -> np.ndarray:
             r = by.get((case, a))
             x = label_w + j * (tile_w + pad) + pad
             if r is None:
-                d.text((x + 4, y + 2), "n/a", fill=(110, 110, 120), font=small)
+                d.text((x + 4, y + 2), "—", fill=(110, 110, 120), font=small)
                 continue
             if r.thumb is not None:
                 t = Image.fromarray(r.thumb)
@@ -247,14 +255,15 @@ def overview(results, algos, tile_h: int = 72) -> np.ndarray:
                 t = t.resize((max(1, int(t.width * scale)), max(1, int(t.height * scale))))
                 img.paste(t, (x, y))
             if r.verdict != "pass":
-                d.rectangle([x, y, x + tile_w - 1, y + tile_h - 1], outline=(230, 40, 40), width=3)
-                d.text((x + 4, y + tile_h - 16), r.verdict, fill=(255, 80, 80), font=small)
+                bad = r.verdict in PROBLEMS
+                frame, ink = ((230, 40, 40), (255, 80, 80)) if bad else ((120, 120, 130),) * 2
+                d.rectangle([x, y, x + tile_w - 1, y + tile_h - 1], outline=frame, width=3)
+                d.text((x + 4, y + tile_h - 16), r.verdict, fill=ink, font=small)
     return np.asarray(img)
 
 
 def _header_lines(results, meta) -> list[str]:
     cam = meta["camera"]
-    counts = S.summary(results)
     bad_px = sum(r.nonfinite for r in results)
     gbad = sum(r.gbuffer_nonfinite for r in results)
     out_px = sum(r.out_of_range for r in results)
@@ -266,8 +275,7 @@ def _header_lines(results, meta) -> list[str]:
         f"(synthetic cases and the scene's) and {large} (large); algorithms "
         f"{', '.join(meta['algos'])}; {meta['device']}; {meta['seconds']:.0f} s.",
         "",
-        f"**{len(results)} checks: {counts['pass']} pass, {counts['FAIL']} FAIL, "
-        f"{counts['error']} error.** NaN/Inf AO pixels: {bad_px}; NaN/Inf G-buffer values: "
+        f"**{summary_line(results)}.** NaN/Inf AO pixels: {bad_px}; NaN/Inf G-buffer values: "
         f"{gbad}; AO pixels outside [0, 1]: {out_px}.",
     ]
 
@@ -275,10 +283,14 @@ def _header_lines(results, meta) -> list[str]:
 def _markdown(results, meta, names) -> str:
     lines = [f"# Stability report: {meta['scene_name']}", ""]
     lines += _header_lines(results, meta)
-    failed = [r for r in results if r.verdict != "pass"]
+    failed = [r for r in results if r.verdict in PROBLEMS]
     if failed:
         lines += ["", "## Failures", ""]
         lines += [f"- **{r.case}** ({r.algo}): {r.measured}" for r in failed]
+    skipped = [r for r in results if r.verdict == "n/a"]
+    if skipped:
+        lines += ["", "## Not applicable to this scene", ""]
+        lines += [f"- *{r.case}* ({r.algo}): {r.measured}" for r in skipped]
     lines += ["", "## The talk's claims, measured", ""]
     lines += [f"- {h}" for h in highlights(results)]
     notes = _notice_lines(results)
@@ -331,6 +343,7 @@ table { border-collapse: collapse; margin-bottom: 1.5em; }
 td, th { border: 1px solid #ccc; padding: 3px 6px; vertical-align: middle; }
 th { background: #f0f0f0; text-align: left; }
 td.pass { color: #176b1a; } td.FAIL, td.error { color: #fff; background: #b3261e; }
+td.na { color: #666; background: #eee; }
 img { display: block; image-rendering: pixelated; }
 .small { color: #666; font-size: 12px; }
 """
@@ -341,10 +354,15 @@ def _html(results, meta, names) -> str:
     body = [f"<h1>Stability report: {esc(meta['scene_name'])}</h1>"]
     header = _header_lines(results, meta)
     body += [f"<p>{esc(header[0])}</p>", f"<p><b>{esc(header[2].replace('**', ''))}</b></p>"]
-    failed = [r for r in results if r.verdict != "pass"]
+    failed = [r for r in results if r.verdict in PROBLEMS]
     if failed:
         body.append("<h2>Failures</h2><ul>")
         body += [f"<li><b>{esc(r.case)}</b> ({r.algo}): {esc(r.measured)}</li>" for r in failed]
+        body.append("</ul>")
+    skipped = [r for r in results if r.verdict == "n/a"]
+    if skipped:
+        body.append("<h2>Not applicable to this scene</h2><ul>")
+        body += [f"<li><i>{esc(r.case)}</i> ({r.algo}): {esc(r.measured)}</li>" for r in skipped]
         body.append("</ul>")
     body.append("<h2>The talk's claims, measured</h2><ul>")
     body += [f"<li>{esc(h)}</li>" for h in highlights(results)]
@@ -369,7 +387,7 @@ def _html(results, meta, names) -> str:
         img = f'<img src="{esc(name)}">' if name else ""
         body.append(
             f"<tr><td>{img}</td><td>{esc(r.case)}</td><td>{r.algo}</td>"
-            f'<td class="{r.verdict}">{r.verdict}</td>'
+            f'<td class="{r.verdict.replace("/", "")}">{r.verdict}</td>'
             f"<td>{_num(r.a_min)} / {_num(r.a_max)} / {_num(r.a_mean, 4)}</td>"
             f"<td>{r.nonfinite + r.gbuffer_nonfinite}</td><td>{_num(r.plane_error)}</td>"
             f"<td>{esc(r.expect)}<br><span class=small>{esc(r.measured)}</span></td>"

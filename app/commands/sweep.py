@@ -16,7 +16,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from app.cli import add_scene_options
+    from app.commands.options import add_scene_options
 
     p = sub.add_parser(
         "sweep",
@@ -81,8 +81,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from app.analysis import sweep
-    from app.cli import UsageError, load_scene_arg, resolve_camera, resolve_params
     from app.commands.bench import parse_algos
+    from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context
 
     algos = parse_algos(args.algo)
@@ -98,9 +98,7 @@ def run(args) -> int:
             "--metric calibrated_rmse needs the calibration view; drop --no-calibration"
         )
     grid = sweep.parse_grid(args.grid)
-    scene = load_scene_arg(args.scene)
-    camera = resolve_camera(args, scene, args.size)
-    base = resolve_params(args, scene, camera=camera)
+    scene, camera, base = scene_setup(args)
     ctx = create_context()
     try:
         result = sweep.run_sweep(

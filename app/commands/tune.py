@@ -23,7 +23,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from app.cli import add_scene_options
+    from app.commands.options import add_scene_options
 
     p = sub.add_parser(
         "tune",
@@ -105,7 +105,7 @@ def register(sub) -> None:
 
 def platform_file(name: str) -> Path:
     from app import PRESET_DIR
-    from app.cli import UsageError
+    from app.commands.options import UsageError
 
     path = PRESET_DIR / f"{name.removesuffix('.json')}.json"
     if not path.is_file():
@@ -122,7 +122,7 @@ def sibling(path: Path, suffix: str) -> Path:
 
 def run(args) -> int:
     from app.analysis import sweep, tune
-    from app.cli import UsageError, load_scene_arg, resolve_camera, resolve_params
+    from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context
 
     if args.platform:
@@ -146,9 +146,7 @@ def run(args) -> int:
     def say(text: str) -> None:
         print(text, file=sys.stderr)
 
-    scene = load_scene_arg(args.scene)
-    camera = resolve_camera(args, scene, args.size)
-    base = resolve_params(args, scene, say=say, camera=camera)
+    scene, camera, base = scene_setup(args, say=say)
     out = args.out or Path("out") / f"tuned-{scene.name}.json"
     ctx = create_context()
     try:

@@ -14,7 +14,7 @@ from pathlib import Path
 from imgui_bundle import imgui, implot
 
 from app import PRESET_DIR
-from app.gui import param_ui
+from app.gui import param_ui, store
 from app.gui.renderer import PREVIEW_SCALES, VIEWS
 from app.params import AO_SCALES, Param, ParamError
 
@@ -164,6 +164,13 @@ def _main_menu(app) -> float:
     if imgui.begin_menu("File"):
         if imgui.menu_item_simple("Open scene…", "Ctrl+O"):
             ui.ask_path("open_scene", str(app.scene_path))
+        if imgui.begin_menu("Sample scenes"):
+            for path in store.known_scenes():
+                if imgui.menu_item_simple(
+                    path.parent.name if path.parent.name != "assets" else path.stem
+                ):
+                    app.open_scene(path)
+            imgui.end_menu()
         imgui.separator()
         if imgui.menu_item_simple("Open preset…", "Ctrl+P"):
             ui.ask_path("open_preset", _default_preset_path(app))
@@ -457,8 +464,6 @@ def _speed_vs_accuracy(app) -> None:
         return
     import numpy as np
 
-    from app.gui.studio import params_key
-
     imgui.text("Speed vs accuracy on this frame")
     if implot.begin_plot("##speed_accuracy", (-1, 150)):
         fit = implot.AxisFlags_.auto_fit
@@ -469,11 +474,11 @@ def _speed_vs_accuracy(app) -> None:
         xs = np.array([v[0] for _, v in points], dtype=np.float64)
         ys = np.array([v[1] for _, v in points], dtype=np.float64)
         implot.plot_scatter("tried", xs, ys)
-        now = app.accuracy_points.get(params_key(app.renderer.good_params))
+        now = app.accuracy_points.get(app.renderer.good_params)
         if now is not None:
             implot.plot_scatter("now", np.array([now[0]]), np.array([now[1]]))
         implot.end_plot()
-    now = app.accuracy_points.get(params_key(app.renderer.good_params))
+    now = app.accuracy_points.get(app.renderer.good_params)
     if now is not None:
         imgui.text_disabled(f"now: {now[2]}: {now[0]:.1f} ms, RMSE {now[1]:.4f} ({now[3]} rays)")
 
@@ -617,12 +622,11 @@ def _modals(app) -> None:
 
 
 def _suggestions(app, which: str) -> list[str]:
-    from app.gui.studio import known_presets, known_scenes
 
     if which == "scenes":
-        return [str(p) for p in known_scenes()]
+        return [str(p) for p in store.known_scenes()]
     if which == "presets":
-        return [str(p) for p in known_presets()]
+        return [str(p) for p in store.known_presets()]
     return []
 
 
@@ -632,9 +636,8 @@ def _path_modal(app) -> None:
     if ask is None:
         return
     title, button, which, filters, saving = PATH_KINDS[ask.kind]
-    from app.gui.studio import native_dialogs_available
 
-    if app.native_dialogs and native_dialogs_available():
+    if app.native_dialogs and store.native_dialogs_available():
         _native_dialog(app, ask, title, filters, saving)
         return
     name = f"{title}###path_dialog"

@@ -429,11 +429,11 @@ def main(argv: list[str] | None = None) -> int:
         from app.commands.gui import use_null_platform
 
         use_null_platform()
-    from app.cli import build_parser
+    from app.commands.gui import parse_args
     from app.gui.studio import Studio
 
-    gui_argv = ["gui", "--size", a.size, "--window", a.window] + ([a.scene] if a.scene else [])
-    args = build_parser().parse_args(gui_argv)
+    gui_argv = ["--size", a.size, "--window", a.window] + ([a.scene] if a.scene else [])
+    args = parse_args(gui_argv)
     app = Studio(args, testing=True)
     script = Script(app, a.out, bench=a.bench, bench_only=a.bench_only)
     try:

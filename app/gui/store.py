@@ -14,12 +14,15 @@ GUI answers with a confirmation: the file exists and another program wrote it.
 
 from __future__ import annotations
 
+import shutil
+import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from app import presets
+from app import DEFAULT_SCENE, PRESET_DIR, presets
 from app.params import ParamError, Params
+from app.scene import sample_scenes
 
 WORKSPACE_SUFFIX = presets.WORKSPACE_SUFFIX
 TOOL_STATE = presets.TOOL_STATE  # parameters that never go into a preset
@@ -119,3 +122,20 @@ def load_workspace(path: str | Path) -> presets.Workspace:
         return presets.load_workspace(path)
     except (presets.PresetError, ParamError) as exc:
         raise StoreError(str(exc)) from None
+
+
+def known_scenes() -> list[Path]:
+    """Scenes to offer in the open dialog and the Sample scenes menu: the default one and the
+    sample scenes shipped in assets/scenes."""
+    return [DEFAULT_SCENE, *sample_scenes()]
+
+
+def known_presets() -> list[Path]:
+    return sorted(PRESET_DIR.glob("*.json")) if PRESET_DIR.is_dir() else []
+
+
+def native_dialogs_available() -> bool:
+    """portable-file-dialogs needs one of these helpers on Linux."""
+    if sys.platform != "linux":
+        return True
+    return any(shutil.which(x) for x in ("zenity", "kdialog", "matedialog", "qarma"))

@@ -1,6 +1,6 @@
 """The studio: imgui-bundle's runner around one moderngl context and the Renderer.
 
-Recipe (../shared/reference/moderngl-notes.md): ``immapp.run(runner_params, AddOnsParams(
+The recipe seen to work on llvmpipe: ``immapp.run(runner_params, AddOnsParams(
 with_implot=True))``; the moderngl context is a plain ``moderngl.create_context()`` made in
 ``post_init`` on the runner's own GL context; ``show_gui`` renders into the pipeline's
 framebuffers, binds the window's framebuffer again, and shows textures with ``imgui.image``.
@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import argparse
 import collections
+import math
 import os
-import shutil
 import sys
 import threading
 import time
@@ -35,14 +35,15 @@ from imgui_bundle import hello_imgui, imgui, immapp  # isort: skip
 import moderngl
 import numpy as np
 
-from app import DEFAULT_SCENE, PRESET_DIR, ROOT
+from app import DEFAULT_SCENE, PRESET_DIR
 from app.camera import fit_to_bounds
+from app.frontend import UsageError, resolve_camera, resolve_params
 from app.gui import live_reference, panels, store
 from app.gui.document import Document
 from app.gui.orbit import Orbit
 from app.gui.renderer import Renderer, algos_for
 from app.gui.viewer import Viewer, ViewerState
-from app.params import ParamError, Params, scene_defaults
+from app.params import ParamError, Params, over, scene_defaults, with_r
 from app.scene import SceneError, load_scene
 
 WINDOW_TITLE = "Alchemy AO Studio"
@@ -198,8 +199,6 @@ class Studio:
         self.ready = True
 
     def _open_initial_scene(self) -> None:
-        from app.cli import UsageError, resolve_camera, resolve_params
-
         args = self.args
         path = Path(args.scene) if args.scene else DEFAULT_SCENE
         try:
@@ -211,13 +210,15 @@ class Studio:
         self.sd = scene_defaults(scene.diagonal)
         # The CLI's own resolution: table defaults < scene r, σ, ε < preset < --set.
         try:
-            params = resolve_params(args, scene, say=self.say)
+            params = resolve_params(scene, args.preset, args.set, say=self.say)
             preset = args.preset
         except (store.presets.PresetError, ParamError) as exc:
             self.error(f"{exc}; starting from the scene's defaults")
             params, preset = Params(self.sd), None
         try:
-            camera = resolve_camera(args, scene, tuple(args.size))
+            camera = resolve_camera(
+                scene, tuple(args.size), args.camera, args.look_from, args.look_at, args.fov
+            )
         except (UsageError, ValueError) as exc:
             self.error(f"{exc}; using the scene's default camera")
             camera = scene.default_camera(args.size[0] / args.size[1])
@@ -395,7 +396,7 @@ class Studio:
         t = self.renderer.full_times_ms
         ms = t.get("alchemy.ao", 0.0) + t.get("alchemy.filter", 0.0)
         p = self.renderer.good_params
-        pkey = params_key(p)
+        pkey = p
         prev = self.accuracy_points.get(pkey)
         if prev is not None and prev[0] > 0:
             ms = ms or prev[0]  # keep the time measured when this set was rendered
@@ -446,7 +447,9 @@ class Studio:
 
     # -- actions the panels call ---------------------------------------------------------
     def edit(self, params: Params, final: bool = True) -> None:
-        self.doc.edit(params, final)
+        # An edit of r moves σ, ε, vo_R and hbao_R where they still follow it (app.params.over).
+        changed = {k: v for k, v in params.items() if v != self.params[k]}
+        self.doc.edit(over(self.params, changed) if "r" in changed else params, final)
 
     def undo(self) -> None:
         if not self.doc.undo():
@@ -510,12 +513,13 @@ class Studio:
         except Exception as exc:  # trimesh raises what it likes on broken files
             self.error(f"{path}: cannot load the scene ({type(exc).__name__}: {exc})")
             return False
-        old_sd = self.sd
-        new_sd = scene_defaults(scene.diagonal)
-        # r, σ, ε still at the old scene's defaults follow the new scene; edited ones stay.
-        follow = {k: v for k, v in new_sd.items() if self.params[k] == old_sd.get(k)}
+        # An r still at the old scene's default follows the new scene, and with it whatever
+        # still follows r (app.params.over); an edited r stays, and so does what was edited.
+        params = self.params
+        if math.isclose(params.r, self.sd.get("r", math.nan), rel_tol=1e-9):
+            params = with_r(params, scene_defaults(scene.diagonal)["r"])
         try:
-            renderer = Renderer(self.ctx, scene, self.renderer.size, self.params.replace(**follow))
+            renderer = Renderer(self.ctx, scene, self.renderer.size, params)
         except Exception as exc:
             self.error(f"{path}: cannot upload the scene ({exc})")
             return False
@@ -524,8 +528,8 @@ class Studio:
         self._set_scene(
             scene, path, scene.default_camera(self.renderer.size[0] / self.renderer.size[1])
         )
-        if follow:
-            self.doc.edit(self.params.replace(**follow), final=True)
+        if params != self.params:
+            self.doc.edit(params, final=True)
         return True
 
     def preset_base(self) -> dict:
@@ -723,32 +727,6 @@ class Studio:
         if self.renderer is not None:
             self.renderer.release()
             self.renderer = None
-
-
-def params_key(params: Params) -> tuple:
-    """A hashable key for a parameter set (Params compares by value but is not hashable)."""
-    return tuple(params.values())
-
-
-def known_scenes() -> list[Path]:
-    """Scenes to offer in the open dialog: the default one and the shared test scenes."""
-    out = [DEFAULT_SCENE]
-    shared = ROOT.parent / "shared" / "scenes"
-    if shared.is_dir():
-        for d in sorted(shared.iterdir()):
-            out += sorted(d.glob("*.gltf")) + sorted(d.glob("*.glb"))
-    return out
-
-
-def known_presets() -> list[Path]:
-    return sorted(PRESET_DIR.glob("*.json")) if PRESET_DIR.is_dir() else []
-
-
-def native_dialogs_available() -> bool:
-    """portable-file-dialogs needs one of these helpers on Linux."""
-    if sys.platform != "linux":
-        return True
-    return any(shutil.which(x) for x in ("zenity", "kdialog", "matedialog", "qarma"))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -2,34 +2,8 @@
 
 from __future__ import annotations
 
-import math
-
+from app.derived import band_sample_counts, spiral_turns
 from app.passes.targets import AOPass
-
-# Spiral turns τ giving minimum discrepancy for n taps, index n − 1 (SAO / G3D,
-# AmbientOcclusion_AO.pix). Matches algorithms.md §1: 9 → 2, 11 → 3, 12 → 5, 16 → 7, 19 → 7,
-# 20 → 9, 32 → 7.
-# fmt: off
-SPIRAL_TURNS = (
-    1, 1, 2, 3, 2, 5, 2, 3, 2, 3, 3, 5, 5, 3, 4, 7,
-    5, 5, 7, 9, 8, 5, 5, 7, 7, 7, 8, 5, 8, 11, 12, 7,
-    10, 13, 8, 11, 8, 7, 14, 11, 11, 13, 12, 13, 19, 17, 13, 11,
-    18, 19, 11, 11, 14, 17, 21, 15, 16, 17, 18, 13, 17, 11, 17, 19,
-    18, 25, 18, 19, 19, 29, 21, 19, 27, 31, 29, 21, 18, 17, 29, 31,
-    31, 23, 18, 25, 26, 25, 23, 19, 34, 19, 27, 21, 25, 39, 29, 17,
-    21, 27,
-)
-# fmt: on
-
-
-def spiral_turns(n: int) -> int:
-    return SPIRAL_TURNS[min(max(n, 1), len(SPIRAL_TURNS)) - 1]
-
-
-def band_sample_counts(s: int, max_bands: int) -> list[int]:
-    """Taps evaluated with b = 1..B bands: n_b = min(s, b·ceil(s/B))."""
-    spb = math.ceil(s / max_bands)
-    return [min(s, b * spb) for b in range(1, max_bands + 1)]
 
 
 def defines(params) -> dict:

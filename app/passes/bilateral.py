@@ -3,25 +3,10 @@
 from __future__ import annotations
 
 import moderngl
-import numpy as np
 
+from app.derived import gauss_weights
 from app.gl.programs import ProgramCache
 from app.passes.targets import FullscreenPass, float_texture
-
-
-def std_dev_px(radius: int) -> float:
-    """The spatial Gaussian's deviation in taps: 3 for R = 4, 4 for R = 6 (SAO), linear."""
-    return 0.5 * radius + 1.0
-
-
-def gauss_weights(radius: int) -> list[float]:
-    """g_s(t) for t = 0..R, normalised so g₀ + 2·Σ_{t≥1} g_t = 1."""
-    if radius == 0:
-        return [1.0]
-    sd = std_dev_px(radius)
-    g = np.exp(-0.5 * (np.arange(radius + 1) / sd) ** 2)
-    g /= g[0] + 2.0 * g[1:].sum()
-    return [float(x) for x in g]
 
 
 def defines(params) -> dict:

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import moderngl
 import numpy as np
 
+from app.derived import samples_per_band
 from app.gl.programs import ProgramCache
 from app.passes.targets import FullscreenPass
 
@@ -63,7 +62,7 @@ class CompositePass:
         prog = self.programs.get("fullscreen.vert", "composite.frag")
         for unit, t in enumerate((ao_raw, ao_filtered, position, normal, spp)):
             t.use(unit)
-        spb = math.ceil(params["s"] / params["max_bands"])
+        spb = samples_per_band(params["s"], params["max_bands"])
         prog.set(
             {
                 "t_ao_raw": 0,

@@ -1,0 +1,103 @@
+"""The command line's shared options: scene, camera, size, preset and ``--set``, and the
+argparse types behind them. Every subcommand takes its scene options from here and hands
+them to :mod:`app.frontend`, so no command imports :mod:`app.cli`."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+
+from app import DEFAULT_SCENE, ROOT
+from app.frontend import UsageError, load_scene_arg, resolve_camera, resolve_params
+from app.params import TABLE
+
+__all__ = ["UsageError", "add_scene_options", "has_display", "parse_size", "scene_setup"]
+
+
+def parse_vec3(text: str) -> tuple[float, float, float]:
+    try:
+        parts = [float(x) for x in text.split(",")]
+    except ValueError:
+        parts = []
+    if len(parts) != 3 or not all(np.isfinite(parts)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected X,Y,Z, e.g. 3,2,5")
+    return tuple(parts)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected WxH, e.g. 1280x720") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: width and height must be >= 1")
+    return w, h
+
+
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def add_scene_options(
+    p: argparse.ArgumentParser, scene_required: bool = False, default_size=(1280, 720)
+) -> None:
+    p.add_argument(
+        "scene",
+        nargs=None if scene_required else "?",
+        default=None,
+        help=f"glTF scene (.gltf/.glb); default {DEFAULT_SCENE.relative_to(ROOT)}",
+    )
+    cam = p.add_argument_group("camera (default: the file's camera 0, else fit to bounds)")
+    cam.add_argument("--camera", type=int, metavar="N", help="use the glTF camera with index N")
+    cam.add_argument("--look-from", type=parse_vec3, metavar="X,Y,Z", help="eye position (m)")
+    cam.add_argument(
+        "--look-at",
+        type=parse_vec3,
+        metavar="X,Y,Z",
+        help="target point (m; default the scene centre); up is +Y",
+    )
+    cam.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view, degrees")
+    p.add_argument(
+        "--size",
+        type=parse_size,
+        default=tuple(default_size),
+        metavar="WxH",
+        help="output size in px, without the guard band (default {}x{})".format(*default_size),
+    )
+    p.add_argument("--preset", type=Path, metavar="FILE", help="preset JSON to start from")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a parameter by its paper symbol (repeatable); "
+        "names: " + ", ".join(q.name for q in TABLE) + ", samples_per_band",
+    )
+
+
+def camera_of(args, scene):
+    """The camera that the scene options in ``args`` ask for."""
+    return resolve_camera(
+        scene,
+        args.size,
+        index=args.camera,
+        look_from=args.look_from,
+        look_at=args.look_at,
+        fov=args.fov,
+    )
+
+
+def params_of(args, scene, say=print, camera=None):
+    """The parameters that ``--preset`` and ``--set`` in ``args`` layer over the scene."""
+    return resolve_params(scene, args.preset, args.set, say=say, camera=camera)
+
+
+def scene_setup(args, say=print):
+    """(scene, camera, params) for the scene options in ``args``: the one path every command
+    takes, camera before parameters so that the notices see its near and far planes."""
+    scene = load_scene_arg(args.scene)
+    camera = camera_of(args, scene)
+    return scene, camera, params_of(args, scene, say=say, camera=camera)

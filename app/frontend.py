@@ -1,0 +1,99 @@
+"""What every front end does before it renders: load the scene, choose the camera, layer the
+parameters. The CLI commands, the GUI and the batch tools all call these, so a frame set up
+from the same inputs is the same frame everywhere.
+
+Argparse-free: the CLI's options (app/commands/options.py) turn flags into these arguments.
+Errors a user can fix raise :class:`UsageError` (one line, no traceback, exit 2 in the CLI).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+from app import DEFAULT_SCENE
+from app.camera import Camera, clip_planes_for
+from app.params import Params, layered, notices, parse_assignments
+
+Say = Callable[[str], None]
+
+
+class UsageError(Exception):
+    """A mistake in what the user asked for; the message says what and how to fix it."""
+
+
+def load_scene_arg(path: str | Path | None):
+    """The scene a front end was given, or the default gear stage."""
+    from app.scene import load_scene
+
+    return load_scene(Path(path) if path else DEFAULT_SCENE)
+
+
+def resolve_params(
+    scene,
+    preset: str | Path | None = None,
+    assignments: Iterable[str] = (),
+    say: Say = print,
+    camera: Camera | None = None,
+) -> Params:
+    """Table defaults < the scene's r (and what follows it) < ``preset`` < ``assignments``
+    (``NAME=VALUE`` strings, the CLI's ``--set``), by :func:`app.params.layered`.
+
+    Says the r used and where it came from, and the table's notices for risky combinations
+    (with ``camera``, also those that depend on its near/far planes)."""
+    from app import presets
+
+    layers = []
+    if preset is not None:
+        layers.append(presets.load_values(Path(preset), say=say))
+    layers.append(parse_assignments(assignments))
+    params = layered(scene.diagonal, *layers)
+    given = {k for layer in layers for k in layer}
+    source = (
+        "from --set/--preset"
+        if "r" in given
+        else (
+            f"{100 * params.r / max(scene.diagonal, 1e-30):.3g} % of the "
+            f"{scene.diagonal:.4g} m scene diagonal"
+        )
+    )
+    say(
+        f"r = {params.r:.4g} m ({source}); sigma = {params.sigma:.4g}, "
+        f"epsilon = {params.epsilon:.3g}, s = {params.s} ({params.max_bands} bands)"
+    )
+    clip = {} if camera is None else {"near": camera.near, "far": camera.far, "fov_y": camera.fov_y}
+    for note in notices(params, **clip):
+        say(f"notice: {note}")
+    return params
+
+
+def resolve_camera(
+    scene,
+    size: Sequence[int],
+    index: int | None = None,
+    look_from: Sequence[float] | None = None,
+    look_at: Sequence[float] | None = None,
+    fov: float | None = None,
+) -> Camera:
+    """The file's camera ``index``; else an eye at ``look_from`` looking at ``look_at`` (the
+    scene centre by default); else the file's camera 0 or a fit to the bounds. ``fov``
+    (degrees, vertical) overrides any of them."""
+    if index is not None:
+        if not 0 <= index < len(scene.cameras):
+            n = len(scene.cameras)
+            valid = f"0..{n - 1}" if n else "none: the file has no cameras"
+            raise UsageError(f"--camera {index}: {scene.name} has {n} camera(s) (valid: {valid})")
+        cam = scene.cameras[index]
+    elif look_from is not None:
+        target = look_at or tuple((scene.bounds[0] + scene.bounds[1]) / 2)
+        cam = clip_planes_for(Camera(look_from, target, fov_y=fov or 45.0), scene.bounds)
+    else:
+        if look_at is not None:
+            raise UsageError("--look-at needs --look-from")
+        cam = scene.default_camera(size[0] / size[1])
+    if fov is not None:
+        if not 0.01 <= fov <= 179.0:
+            raise UsageError(f"--fov {fov}: must be in [0.01, 179] degrees (vertical)")
+        cam = replace(cam, fov_y=fov)
+    return cam
