@@ -13,11 +13,13 @@ import importlib
 import sys
 from pathlib import Path
 
+from app.algorithms import ALGOS, REGISTRY
 from app.commands.options import UsageError, add_scene_options, has_display, scene_setup
 from app.params import TABLE, ParamError
 
 VIEWS = ("env", "raw", "filtered", "lit", "lod", "full", "sheet")
-RENDER_ALGOS = ("alchemy", "vo", "hbao", "reference")
+# The methods render can run (app/algorithms.py), and the ray-traced truth.
+RENDER_ALGOS = (*ALGOS, "reference")
 # Further subcommands, each a module with register(subparsers) that sets ``func`` (their scene
 # options come from app.commands.options, which sits on app.frontend).
 COMMAND_MODULES: list[str] = [
@@ -62,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--falloff",
-        choices=("ao", "alchemy", "vo", "hbao"),
+        choices=("ao", *(REGISTRY[a].truth for a in ALGOS)),
         default="ao",
         help="for --algo reference: binary AO (default) or the obscurance a method implies",
     )

@@ -21,21 +21,19 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from app.algorithms import ALGOS, REGISTRY
 from app.camera import Camera, perspective, proj_scale
 from app.gl.programs import ProgramCache
 from app.params import Params, guard_band_px, px_scale
-from app.passes.alchemy import AlchemyPass
 from app.passes.bilateral import BilateralPass
 from app.passes.composite import VIEWS, CompositePass
 from app.passes.gbuffer import GBufferPass, SceneBuffers, proj_info
-from app.passes.hbao import HBAOPass
 from app.passes.targets import read_float
 from app.passes.upsample import DownsamplePass, UpsamplePass, half_proj_info, half_size
-from app.passes.vo import VOPass
 
-# The screen-space AO algorithms a frame can run: Alchemy AO (§1), Volumetric Obscurance (§3),
-# HBAO (§4). The choice is a render() argument, not a parameter.
-ALGOS = ("alchemy", "vo", "hbao")
+# The screen-space AO algorithms a frame can run (app/algorithms.py): Alchemy AO (§1),
+# Volumetric Obscurance (§3), HBAO (§4). The choice is a render() argument, not a parameter.
+__all__ = ["ALGOS", "FrameInfo", "Pipeline", "pass_names"]
 
 
 def pass_names(algos=("alchemy",), ao_scale: float = 1.0) -> tuple[str, ...]:
@@ -82,11 +80,9 @@ class Pipeline:
         self.params = params or Params()
         self.buffers = SceneBuffers(ctx, scene)
         self.gbuffer = GBufferPass(ctx, self.programs)
-        self.alchemy = AlchemyPass(ctx, self.programs)
-        self.vo = VOPass(ctx, self.programs)
-        self.hbao = HBAOPass(ctx, self.programs)
+        self.ao_passes = {a: REGISTRY[a].pass_class(ctx, self.programs) for a in ALGOS}
+        self.alchemy = self.ao_passes["alchemy"]
         self.bilateral = BilateralPass(ctx, self.programs)  # Alchemy's filter targets
-        self.ao_passes = {"alchemy": self.alchemy, "vo": self.vo, "hbao": self.hbao}
         self.filters = {a: BilateralPass(ctx, self.programs) for a in ALGOS if a != "alchemy"}
         self.filters["alchemy"] = self.bilateral
         # Algorithms whose targets exist; VO and HBAO allocate theirs on first use.

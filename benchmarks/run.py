@@ -11,8 +11,8 @@ For each scene (the default gear stage and two sample scenes) and each size, in 
   (5 px); everything else at the scene defaults (r = 3 % of the diagonal, σ = r);
 - each point timed with app.analysis.bench.time_passes (1 warm-up, ``--repeat`` timed frames;
   the median per pass) and scored against the ray-traced truth of its own falloff
-  (app.analysis.sweep.TRUTH_FOR) at ``--rays`` rays per pixel (cached on disk): RMSE as
-  shipped and after one gain fitted on the same view (calibrated);
+  (each registry entry's truth, app/algorithms.py) at ``--rays`` rays per pixel (cached on
+  disk): RMSE as shipped and after one gain fitted on the same view (calibrated);
 - **matched budget**: the AO pass and AO + filter times at equal N (R = 6), as ratios to
   Alchemy;
 - **matched error**: E = the largest of the three methods' best calibrated RMSE over N × R (the
@@ -42,11 +42,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from app import DEFAULT_SCENE, SAMPLE_SCENE_DIR  # noqa: E402
+from app.algorithms import ALGOS, REGISTRY  # noqa: E402
 from app.analysis import metrics, sweep  # noqa: E402
 from app.analysis.bench import time_passes  # noqa: E402
 from app.gl.context import create_context, is_software, renderer_name  # noqa: E402
 from app.params import Params, scene_defaults  # noqa: E402
-from app.pipeline import ALGOS, Pipeline  # noqa: E402
+from app.pipeline import Pipeline  # noqa: E402
 from app.scene import load_scene  # noqa: E402
 
 SCENES = {
@@ -116,7 +117,7 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
                 pipe.set_params(params)
                 timing = time_passes(pipe, camera, (algo,), repeat=repeat, warmup=1)
                 est = pipe.read_ao("filtered", algo=algo)
-                truth = view.truth[sweep.TRUTH_FOR[algo]]
+                truth = view.truth[REGISTRY[algo].truth]
                 shipped = metrics.evaluate(est, truth, view.mask, with_flip=False)
                 gain = metrics.fit_gain(est, truth, view.mask)
                 cal = metrics.evaluate(est, truth, view.mask, gain=gain, with_flip=False)

@@ -2,7 +2,8 @@
 
 Every screen-space method renders from the same G-buffer; the world-space reference traces
 rays from the same positions. Each method is scored against the truth with the falloff it
-implies (reference.FALLOFFS: Alchemy ↔ g, VO ↔ its sphere, HBAO ↔ 1 − (t/r)²) and against
+implies (each registry entry's ``truth``, app/algorithms.py: Alchemy ↔ g, VO ↔ its sphere,
+HBAO ↔ 1 − (t/r)²) and against
 binary AO, as shipped and calibrated: a gain fitted on a second view (the camera orbited by
 ``CALIBRATION_ORBIT_DEG``) and applied to the main view, since σ = 1 is not calibrated.
 """
@@ -16,15 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
+from app.algorithms import ALGOS, REGISTRY
 from app.analysis import heatmap, metrics, reference
 from app.analysis.bench import time_passes
 from app.camera import Camera
-from app.pipeline import ALGOS, Pipeline
+from app.pipeline import Pipeline
 from app.views import caption, grid, write_png
 
-TITLES = {"alchemy": "Alchemy AO", "vo": "Volumetric Obscurance", "hbao": "HBAO"}
-# The truth each method is measured against: the falloff its estimator implies.
-TRUTH_FOR = {"alchemy": "alchemy", "vo": "vo", "hbao": "hbao"}
 CALIBRATION_ORBIT_DEG = 25.0
 
 
@@ -110,7 +109,7 @@ def run_compare(
         cal_refs = _references(pipe, calibration_rays, progress=True)
         gains = {}
         for a in ALGOS:
-            truth, _ = _truth(cal_refs, TRUTH_FOR[a])
+            truth, _ = _truth(cal_refs, REGISTRY[a].truth)
             gains[a] = metrics.fit_gain(
                 pipe.read_ao("filtered", algo=a), truth, cal_refs["alchemy"].mask
             )
@@ -123,14 +122,14 @@ def run_compare(
         results = []
         for a in ALGOS:
             raw, filt = pipe.read_ao("raw", algo=a), pipe.read_ao("filtered", algo=a)
-            truth, _ = _truth(refs, TRUTH_FOR[a])
+            truth, _ = _truth(refs, REGISTRY[a].truth)
             ao_truth, _ = _truth(refs, "ao")
             results.append(
                 MethodResult(
                     a,
                     raw,
                     filt,
-                    TRUTH_FOR[a],
+                    REGISTRY[a].truth,
                     metrics.evaluate(filt, truth, mask),
                     metrics.evaluate(filt, truth, mask, gain=gains[a]),
                     float(gains[a]),
@@ -206,7 +205,7 @@ def _write_pictures(out_dir, env, results, refs, mask, pipe) -> None:
         )
     ]
     for res in results:
-        label = TITLES[res.algo]
+        label = REGISTRY[res.algo].title
         if res.algo == "alchemy":
             cols_lit.append(caption(modulate(env, res.raw), "Alchemy raw"))
             cols_ao.append(caption(grey(res.raw), "Alchemy raw: A"))

@@ -9,9 +9,9 @@
 of the medians of the algorithm's own passes (AO, filter; at ``ao_scale = 0.5`` also the
 half-resolution copy and the upsample), G-buffer excluded, on the first view (``repeat``
 timed frames after ``warmup``). The error is the RMSE of the filtered AO against the
-ray-traced truth of the method's own falloff (sweep.TRUTH_FOR), pooled over every scene pixel
-of every view: sqrt(Σ (A − T)² / Σ N). The truth is traced once per view at the base r and
-cached on disk.
+ray-traced truth of the method's own falloff (its registry entry's ``truth``), pooled over
+every scene pixel of every view: sqrt(Σ (A − T)² / Σ N). The truth is traced once per view at
+the base r and cached on disk.
 
 **The space** (:data:`SPACE`, or ``space=`` / ``--space NAME=v1,v2``): the parameters that
 cost time, each on a lattice of values: Alchemy's s, B (max_bands), the filter radius R and
@@ -48,35 +48,17 @@ from typing import Any
 
 import numpy as np
 
+from app.algorithms import ALGOS, REGISTRY, owner_of
+from app.algorithms import get as get_algorithm
 from app.analysis import metrics
 from app.analysis.bench import time_passes
-from app.analysis.sweep import TRUTH_FOR, View, algo_time, make_view, orbit
+from app.analysis.sweep import View, algo_time, make_view, orbit
 from app.camera import Camera
-from app.params import BY_NAME, ParamError, Params
-from app.pipeline import ALGOS, Pipeline
+from app.params import ALIASES, BY_NAME, ParamError, Params
+from app.pipeline import Pipeline
 
-# The lattice of each cost parameter, per algorithm.
-SPACE: dict[str, dict[str, tuple]] = {
-    "alchemy": {
-        "s": (3, 4, 6, 8, 9, 12, 16, 20, 24, 32),
-        "max_bands": (1, 2, 3, 4),
-        "filter_radius": (0, 2, 3, 4, 5, 6),
-        "ao_scale": (0.5, 1.0),
-    },
-    "vo": {
-        "vo_samples": (4, 6, 8, 12, 16, 24, 32),
-        "filter_radius": (0, 2, 3, 4, 5, 6),
-        "ao_scale": (0.5, 1.0),
-    },
-    "hbao": {
-        "hbao_directions": (4, 6, 8, 12, 16),
-        "hbao_steps": (2, 3, 4, 6, 8),
-        "filter_radius": (0, 2, 3, 4, 5, 6),
-        "ao_scale": (0.5, 1.0),
-    },
-}
-# The tone parameter that the gain γ scales, per algorithm (1 − A ∝ it before clamping).
-GAIN_PARAM = {"alchemy": "sigma", "vo": "vo_contrast", "hbao": "hbao_contrast"}
+# The lattice of each cost parameter, per algorithm (app/algorithms.py: Algorithm.tune_space).
+SPACE: dict[str, dict[str, tuple]] = {a: REGISTRY[a].tune_space for a in ALGOS}
 ORBIT_STEP_DEG = 25.0
 # The k search moves only for a relative drop of the verified error of at least this much: as
 # k grows with σ refitted, (1 − σX)^k tends to exp(−kσX), and the last percent is not worth a
@@ -168,8 +150,7 @@ class Evaluator:
         progress: bool | None = None,
         on_eval: Callable[[Evaluation], Any] | None = None,
     ):
-        if algo not in ALGOS:
-            raise ValueError(f"algo {algo!r}: must be one of {', '.join(ALGOS)}")
+        get_algorithm(algo)  # a ValueError naming the valid ones
         self.algo, self.base, self.size = algo, base, tuple(size)
         self.repeat, self.warmup, self.timer = repeat, warmup, timer
         self.on_eval = on_eval
@@ -187,7 +168,7 @@ class Evaluator:
 
     @property
     def truth_key(self) -> str:
-        return TRUTH_FOR[self.algo]
+        return REGISTRY[self.algo].truth
 
     def release(self) -> None:
         for p in self.pipes:
@@ -363,7 +344,7 @@ class Tone:
 def fit_tone(evaluator: Evaluator, ev: Evaluation, refine_k: bool = True) -> Tone:
     """Render ``ev`` with its gain folded into σ (or c), verify; for Alchemy also narrow k."""
     algo = evaluator.algo
-    name = GAIN_PARAM[algo]
+    name = REGISTRY[algo].gain
     hi = BY_NAME[name].hi
     start_renders = evaluator.renders
     p0 = ev.params
@@ -464,13 +445,11 @@ class TuneResult:
 def lattice_for(algo: str, space: Mapping[str, Sequence] | None, base: Params) -> dict:
     """The search space: ``space`` (names of this algorithm's or common cost parameters),
     else :data:`SPACE`; each value checked by the table."""
-    from app.analysis.sweep import algo_of
-
     if not space:
         return {d: tuple(v) for d, v in SPACE[algo].items()}
     out = {}
     for name, values in space.items():
-        owner = algo_of(name)
+        owner = owner_of(ALIASES.get(name, name))
         if owner not in (None, algo):
             raise ValueError(f"--space {name}: a {owner} parameter; tune runs {algo}")
         out[name] = tuple(sorted(dict.fromkeys(values), key=lambda v: float(v)))
@@ -584,8 +563,8 @@ def tune(
             "repeat": repeat,
             "warmup": warmup,
             "cost": "sum of the medians of the algorithm's own passes on view 0, G-buffer excluded",
-            "error": f"RMSE of filtered A vs the ray-traced truth ({TRUTH_FOR[algo]} falloff), "
-            "pooled over the views",
+            "error": f"RMSE of filtered A vs the ray-traced truth ({REGISTRY[algo].truth} "
+            "falloff), pooled over the views",
             "rays": rays,
             "evaluations": len(evaluator.cache),
             "renders": evaluator.renders,

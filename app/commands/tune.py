@@ -179,6 +179,7 @@ def run(args) -> int:
 def write_results(result, out: Path, args=None, force: bool = False) -> list[Path]:
     """The answers as presets (Alchemy) or plain JSON, and the report; returns the paths."""
     from app import presets
+    from app.algorithms import SHARED_LATTICE, owner_of
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -229,7 +230,7 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
             values = {
                 k: ans.params[k]
                 for k in ans.params
-                if k.startswith(result.algo + "_") or k in ("filter_radius", "ao_scale")
+                if owner_of(k) == result.algo or k in SHARED_LATTICE
             }
             path.write_text(
                 json.dumps({"algo": result.algo, "values": values, "tune": note}, indent=2) + "\n"

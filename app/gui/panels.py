@@ -14,6 +14,7 @@ from pathlib import Path
 from imgui_bundle import imgui, implot
 
 from app import PRESET_DIR
+from app.algorithms import REGISTRY
 from app.gui import param_ui, store
 from app.gui.renderer import PREVIEW_SCALES, VIEWS
 from app.params import AO_SCALES, Param, ParamError
@@ -390,12 +391,11 @@ PASS_LABELS = {
 
 def pass_label(key: str) -> str:
     """Pass names for people: "alchemy.ao" → "Alchemy AO" (FrameInfo.times_ms keys)."""
-    from app.gui.renderer import ALGO_TITLES
 
     algo, _, stage = key.rpartition(".")
     if not algo:
         return PASS_LABELS.get(key, key)
-    return f"{ALGO_TITLES.get(algo, algo)} {PASS_LABELS.get(stage, stage)}"
+    return f"{(REGISTRY[algo].short if algo in REGISTRY else algo)} {PASS_LABELS.get(stage, stage)}"
 
 
 def _timings(app) -> None:

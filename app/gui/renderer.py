@@ -35,13 +35,14 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from app.algorithms import ALGOS, REGISTRY
 from app.camera import Camera
 from app.gl.programs import ProgramCache, ShaderCompileError
 from app.gl.shader_source import ShaderSourceError
 from app.gui.param_ui import define_neighbours, defines_key
 from app.params import ParamError, Params
 from app.passes.composite import VIEW_TITLES
-from app.pipeline import ALGOS, Pipeline
+from app.pipeline import Pipeline
 
 PREVIEW_SCALES = (1 / 8, 1 / 6, 1 / 4, 1 / 3, 1 / 2)
 PREVIEW_BUDGET_MS = 45.0
@@ -57,7 +58,6 @@ RENDER_ERRORS = (ShaderCompileError, ShaderSourceError, ParamError, ValueError, 
 # AO. The live ray-traced reference and its error map (app.gui.live_reference) are views of
 # the pseudo-algorithm "reference": the studio uploads their images, the renderer never
 # composites them.
-ALGO_TITLES = {"alchemy": "Alchemy", "vo": "VO", "hbao": "HBAO"}
 OTHER_ALGO_VIEWS = ("raw", "filtered", "lit")
 
 
@@ -74,7 +74,7 @@ def _view_specs() -> dict[str, ViewSpec]:
     for a in ALGOS:
         if a == "alchemy":
             continue
-        name = ALGO_TITLES.get(a, a.upper())
+        name = REGISTRY[a].short
         for v in OTHER_ALGO_VIEWS:
             out[f"{a}.{v}"] = ViewSpec(f"{a}.{v}", f"{name}: {VIEW_TITLES[v]}", a, v)
     out["reference"] = ViewSpec("reference", "Reference (ray-traced)", "reference", "reference")
