@@ -11,7 +11,6 @@ display, ``--screenshot`` runs on GLFW's null platform with an EGL context (no w
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from app.commands.options import UsageError, add_scene_options, has_display, parse_size
@@ -57,25 +56,9 @@ def cmd_gui(args: argparse.Namespace) -> int:
                 "on a desktop, or under `xvfb-run -a aostudio gui ...`; `aostudio gui "
                 "--screenshot FILE` and `aostudio render` work without one."
             )
+        from app.gui.platform import use_null_platform
+
         use_null_platform()
     from app.gui.studio import run
 
     return run(args)
-
-
-def use_null_platform() -> None:
-    """GLFW's null platform with an EGL context: a window-less GUI (screenshots, tests).
-
-    Works with imgui-bundle's GLFW 3.5 (not pip's 3.4), hence imgui_bundle first: it points
-    pip's glfw at its own libglfw."""
-    # isort: off
-    import imgui_bundle  # noqa: F401  (first: it sets PYGLFW_LIBRARY for pip's glfw)
-    import glfw
-
-    # isort: on
-
-    os.environ.setdefault("AOSTUDIO_NATIVE_DIALOGS", "0")
-    glfw.init_hint(glfw.PLATFORM, glfw.PLATFORM_NULL)
-    if not glfw.init():
-        raise UsageError("GLFW's null platform did not start; run under xvfb-run instead")
-    glfw.window_hint(glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API)

@@ -426,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     if a.null_platform:
-        from app.commands.gui import use_null_platform
+        from app.gui.platform import use_null_platform
 
         use_null_platform()
     from app.commands.gui import parse_args
