@@ -64,9 +64,11 @@ def grey(a: np.ndarray) -> np.ndarray:
 
 
 def _references(pipe: Pipeline, rays: int, progress: bool) -> dict[str, reference.ReferenceResult]:
-    """Both weightings (cosine: ao + alchemy; uniform: hbao + vo) from one trace each."""
+    """Every weighting the methods' truths need (cosine: ao + alchemy; uniform: hbao + vo),
+    from one trace each."""
     out = {}
-    for falloff in ("alchemy", "hbao"):
+    needed = ("ao", *(REGISTRY[a].truth for a in ALGOS))
+    for falloff in dict.fromkeys(reference.traced_as(f) for f in needed):
         res = reference.reference_for(
             pipe, falloff=falloff, rays=rays, progress=None if progress else False
         )
@@ -75,9 +77,7 @@ def _references(pipe: Pipeline, rays: int, progress: bool) -> dict[str, referenc
 
 
 def _truth(refs, falloff: str):
-    if falloff in ("alchemy", "ao"):
-        return refs["alchemy"].get(falloff)
-    return refs["hbao"].get(falloff)
+    return refs[reference.traced_as(falloff)].get(falloff)
 
 
 def run_compare(

@@ -135,6 +135,18 @@ FALLOFFS: dict[str, Falloff] = {
 }
 
 
+# One trace per weighting gives every falloff of that weighting; these are the ones traced (and
+# cached), so a second falloff of the same family costs nothing.
+TRACED_AS = {"cosine": "alchemy", "uniform": "hbao"}
+
+
+def traced_as(falloff: str) -> str:
+    """The falloff whose trace also yields ``falloff`` (the same weighting)."""
+    if falloff not in FALLOFFS:
+        raise ValueError(f"falloff {falloff!r}: must be one of {', '.join(FALLOFFS)}")
+    return TRACED_AS[FALLOFFS[falloff].weighting]
+
+
 def _family(falloff: str) -> tuple[str, ...]:
     if falloff not in FALLOFFS:
         raise ValueError(f"falloff {falloff!r}: must be one of {', '.join(FALLOFFS)}")

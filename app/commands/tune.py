@@ -23,6 +23,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
+    from app.algorithms import ALGOS
     from app.commands.options import add_scene_options
 
     p = sub.add_parser(
@@ -55,7 +56,7 @@ def register(sub) -> None:
         help="start from the shipped preset presets/NAME.json (e.g. geforce580-medium, "
         "xbox360); its other fields stay fixed",
     )
-    p.add_argument("--algo", default="alchemy", choices=("alchemy", "vo", "hbao"))
+    p.add_argument("--algo", default="alchemy", choices=ALGOS)
     p.add_argument(
         "--views",
         type=int,
