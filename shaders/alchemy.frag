@@ -4,6 +4,8 @@
 // bilateral tap costs one fetch (as SAO packs its depth key) — and the samples taken at this
 // pixel (the LOD debug view).
 #include "lib/depth.glsl"
+#include "lib/frame.glsl"
+#include "lib/noise.glsl"
 #include "lib/alchemy_core.glsl"
 
 // SAMPLES: the paper's s, samples per pixel at full LOD (a one-letter macro would replace
@@ -20,20 +22,21 @@
 #endif
 #define SPB ((SAMPLES + MAX_BANDS - 1) / MAX_BANDS)
 
-uniform sampler2D t_position;     // camera-space position, w = 1 geometry / 0 sky
-uniform sampler2D t_normal;       // camera-space unit normal
-uniform ivec2 u_size_px;          // target size incl. guard band, px
-uniform float u_sigma;            // σ, strength, m (σ = π·u), [0, 100]
+// Pixel sizes below are of this frame: the table's "px at 720p" times height/720.
+uniform sampler2D t_position;     // C, P_i: camera-space position, m; w = 1 geometry / 0 sky
+uniform sampler2D t_normal;       // n̂: camera-space unit normal, |n̂| = 1
+uniform ivec2 u_size_px;          // W×H, target size incl. guard band, px, ≥ 1
+uniform float u_sigma;            // σ, strength, m (σ = π·u), [0, 10⁶]
 uniform float u_k;                // k, contrast exponent, [0.01, 100]
-uniform float u_beta;             // β, bias per m of depth, [0, 1]
-uniform float u_epsilon;          // ε, divide-by-zero guard, m², [0, 1]
-uniform float u_r;                // r, world-space radius, m, > 0
-uniform bool u_radius_cutoff;     // multiply each term by H(r − ‖v‖)
-uniform float u_proj_scale;       // px per m at unit distance: H / (2 tan(fovy/2))
-uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px
-uniform float u_r_full_px;        // r′_full: all bands from here (LOD), px
-uniform float u_r_max_px;         // r′_max: near-plane clamp, px
-uniform float u_tau[MAX_BANDS];   // spiral turns τ for n = min(s, b·SPB) taps, b = 1..B
+uniform float u_beta;             // β, bias as a fraction of the depth d, × d, [0, 1]
+uniform float u_epsilon;          // ε, divide-by-zero guard, m², [0, 10¹²]
+uniform float u_r;                // r, world-space radius, m, (0, 10⁶]
+uniform bool u_radius_cutoff;     // H(r − ‖v‖): multiply each term by it, on/off
+uniform float u_proj_scale;       // px per m at unit distance: H / (2 tan(fovy/2)), > 0
+uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px, ≥ 0
+uniform float u_r_full_px;        // r′_full: all B bands from here (LOD), px, ≥ 1
+uniform float u_r_max_px;         // r′_max: near-plane clamp of r′, px, ≥ 1
+uniform float u_tau[MAX_BANDS];   // τ: spiral turns for n = min(s, b·SPB) taps, b = 1..B, > 0
 
 layout(location = 0) out vec2 o_ao;
 layout(location = 1) out float o_spp;
@@ -66,7 +69,7 @@ void main() {
 #endif
     int n = min(SAMPLES, bands * SPB);
     float tau = u_tau[bands - 1];
-    float phi = alchemy_rotation(px);
+    float phi = pixel_rotation(px);
     float sum = 0.0;
     for (int i = 0; i < SAMPLES; ++i) {
         if (i >= n) {
@@ -74,8 +77,8 @@ void main() {
         }
         vec2 offset = alchemy_tap_offset(i, n, tau, phi, r_px);
         ivec2 Q = ivec2(floor(gl_FragCoord.xy + offset));
-        if (any(lessThan(Q, ivec2(0))) || any(greaterThanEqual(Q, u_size_px))) {
-            continue;  // off the frame: unoccluded (the guard band hides this)
+        if (off_frame(Q, u_size_px)) {
+            continue;  // unoccluded: the guard band keeps this out of the picture
         }
         vec4 P = texelFetch(t_position, Q, 0);
         if (P.w == 0.0) {

@@ -3,7 +3,8 @@
 // Outputs (A, z_C) exactly as alchemy.frag does (z = 0 for sky), so bilateral.frag filters it
 // unchanged, and the line samples taken at this pixel.
 #include "lib/depth.glsl"
-#include "lib/alchemy_core.glsl"
+#include "lib/frame.glsl"
+#include "lib/noise.glsl"
 #include "lib/vo_core.glsl"
 
 // VO_SAMPLES: line samples per pixel, in symmetric pairs (u, −u); must be even.
@@ -12,15 +13,15 @@
 #endif
 #define VO_HALF (VO_SAMPLES / 2)
 
-uniform sampler2D t_position;     // camera-space position, w = 1 geometry / 0 sky
-uniform sampler2D t_normal;       // camera-space unit normal
-uniform ivec2 u_size_px;          // target size incl. guard band, px
-uniform vec4 u_proj_info;         // see lib/depth.glsl
-uniform float u_R;                // R, sphere radius, m, > 0
+uniform sampler2D t_position;     // C, P: camera-space position, m; w = 1 geometry / 0 sky
+uniform sampler2D t_normal;       // n̂: camera-space unit normal, |n̂| = 1
+uniform ivec2 u_size_px;          // W×H, target size incl. guard band, px, ≥ 1
+uniform vec4 u_proj_info;         // proj_info: projection terms (lib/depth.glsl), finite
+uniform float u_R;                // R, sphere radius, m, (0, 10⁶]
 uniform float u_lambda;           // λ, normal offset of the sphere's centre, × R, [0, 0.5]
 uniform float u_contrast;         // c, strength: A = 1 − c·(VO − VO_p)/(1 − VO_p), [0, 10]
-uniform bool u_pairs;             // pair rejection: a pair with an invalid sample counts as plane
-uniform vec2 u_disk[VO_HALF];     // u_i, unit-disk points (one of each pair; the other is −u_i)
+uniform bool u_pairs;             // pairs: an invalid sample's pair counts as plane, on/off
+uniform vec2 u_disk[VO_HALF];     // u_i, unit-disk points, one per pair (−u_i the other), |u_i| ≤ 1
 
 layout(location = 0) out vec2 o_ao;
 layout(location = 1) out float o_spp;
@@ -29,8 +30,8 @@ layout(location = 1) out float o_spp;
 vec4 tap(vec3 offset_vs, vec3 Ce, vec3 C, vec3 n_C, vec2 size) {
     vec3 X = Ce + offset_vs;
     ivec2 Q = ivec2(floor(vo_project(X, size, u_proj_info)));
-    if (any(lessThan(Q, ivec2(0))) || any(greaterThanEqual(Q, u_size_px))) {
-        return vec4(0.0);  // off the frame: the tap counts nowhere (the guard band hides it)
+    if (off_frame(Q, u_size_px)) {
+        return vec4(0.0);  // counts nowhere: the guard band keeps this out of the picture
     }
     vec4 P = texelFetch(t_position, Q, 0);
     if (P.w != 0.0) {
@@ -56,7 +57,7 @@ void main() {
         return;  // the sphere's centre is behind the camera
     }
     vec2 size = vec2(u_size_px);
-    float phi = alchemy_rotation(px);  // the per-pixel rotation Alchemy uses
+    float phi = pixel_rotation(px);  // the same per-pixel rotation as Alchemy's spiral
     float c = cos(phi);
     float s = sin(phi);
     float occupied = 0.0;

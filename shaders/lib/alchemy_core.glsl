@@ -1,4 +1,4 @@
-// The Alchemy AO estimator as pure functions: no uniforms, no samplers (algorithms.md §1).
+// The Alchemy AO estimator as pure functions: no uniforms, no samplers (docs/algorithms.md §1).
 //
 //   A = max(0, 1 − (2σ/s) · Σ_i max(0, v_i·n̂ + z_C·β) / (v_i·v_i + ε))^k
 //
@@ -7,16 +7,8 @@
 
 const float ALCHEMY_TWO_PI = 6.28318530717958647692;
 
-// Per-pixel spiral rotation φ (radians): the SAO hash 10·((3x) XOR (y + x·y)), with the
-// integer masked to 10 bits [choice] so sin/cos arguments stay below 10⁴ rad, where float32
-// trig is accurate on every driver (unmasked, 10·h reaches 10⁸ rad at 4K).
-float alchemy_rotation(ivec2 px) {
-    int h = ((3 * px.x) ^ (px.y + px.x * px.y)) & 1023;
-    return 10.0 * float(h);
-}
-
-// Offset in pixels of tap i of n on the spiral: α = (i + 0.5)/n, θ = 2π·τ·α + φ,
-// radius max(0.75 px, α·r′) so no tap lands on the centre pixel.
+// Offset in pixels of tap i of n on the spiral: α = (i + 0.5)/n, θ = 2π·τ·α + φ with φ the
+// pixel's rotation (lib/noise.glsl), radius max(0.75 px, α·r′) so no tap lands on the centre.
 vec2 alchemy_tap_offset(int i, int n, float tau, float phi, float r_px) {
     float alpha = (float(i) + 0.5) / float(n);
     float theta = ALCHEMY_TWO_PI * tau * alpha + phi;
