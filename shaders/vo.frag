@@ -58,13 +58,14 @@ void main() {
     }
     vec2 size = vec2(u_size_px);
     float phi = pixel_rotation(px);  // the same per-pixel rotation as Alchemy's spiral
-    float c = cos(phi);
-    float s = sin(phi);
+    float cos_phi = cos(phi);
+    float sin_phi = sin(phi);
     float occupied = 0.0;
     float occupied_plane = 0.0;
     float total = 0.0;
     for (int i = 0; i < VO_HALF; ++i) {
-        vec2 u = vec2(c * u_disk[i].x - s * u_disk[i].y, s * u_disk[i].x + c * u_disk[i].y);
+        vec2 u = vec2(cos_phi * u_disk[i].x - sin_phi * u_disk[i].y,
+                      sin_phi * u_disk[i].x + cos_phi * u_disk[i].y);
         vec3 offset_vs = vec3(u_R * u, 0.0);
         vec4 a = tap(offset_vs, Ce, C, n_C, size);
         vec4 b = tap(-offset_vs, Ce, C, n_C, size);
