@@ -13,12 +13,14 @@
 // holds at half resolution, and a plane stays exactly a plane. Where that ray meets the plane
 // at a grazing angle (depth more than 10 % off the point's), the point is kept as it is.
 #include "lib/depth.glsl"
+#include "lib/finite.glsl"
+#include "lib/frame.glsl"
 
-uniform sampler2D t_position;   // full-resolution camera-space position, w = 0 for sky
-uniform sampler2D t_normal;     // full-resolution camera-space unit normal
-uniform ivec2 u_full_size_px;   // full-resolution size incl. guard band, px
-uniform ivec2 u_size_px;        // half-resolution size, px
-uniform vec4 u_proj_info;       // of the half-resolution frame (see lib/depth.glsl)
+uniform sampler2D t_position;   // P: full-resolution camera-space position, m; w = 0 for sky
+uniform sampler2D t_normal;     // n̂: full-resolution camera-space unit normal, |n̂| = 1
+uniform ivec2 u_full_size_px;   // W×H, full-resolution size incl. guard band, px, ≥ 1
+uniform ivec2 u_size_px;        // ⌈W/2⌉×⌈H/2⌉, half-resolution size, px, ≥ 1
+uniform vec4 u_proj_info;       // proj_info of the half-resolution frame (lib/depth.glsl), finite
 
 layout(location = 0) out vec4 o_position;
 layout(location = 1) out vec4 o_normal;
@@ -28,18 +30,17 @@ void main() {
     bool nearest = ((half_px.x + half_px.y) & 1) == 0;
     ivec2 base = 2 * half_px;
     ivec2 best = base;
-    float best_d = nearest ? 3.0e38 : -1.0;
+    float best_d = nearest ? FINITE_MAX : -1.0;
     bool found = false;
-    for (int k = 0; k < 4; ++k) {
-        ivec2 q = base + ivec2(k & 1, k >> 1);
-        if (q.x >= u_full_size_px.x || q.y >= u_full_size_px.y) {
-            continue;
+    for (int i = 0; i < 4; ++i) {
+        ivec2 q = base + ivec2(i & 1, i >> 1);
+        if (off_frame(q, u_full_size_px)) {
+            continue;  // past the edge of an odd-sized frame
         }
         vec4 P = texelFetch(t_position, q, 0);
         float d = -P.z;
-        // Geometry with a finite positive depth only (NaN compares false and is skipped).
-        if (P.w == 0.0 || !(d > 0.0 && d < 3.0e38)) {
-            continue;
+        if (P.w == 0.0 || !finite_in_front(P.z)) {
+            continue;  // sky, or a z that is NaN/Inf: never chosen over geometry
         }
         if (nearest ? d < best_d : d > best_d) {
             best_d = d;

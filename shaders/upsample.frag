@@ -10,31 +10,32 @@
 // surface that none of the four saw), p takes the value of the 3×3 neighbour whose point is
 // closest to its tangent plane. u_mode = 1 always takes that one value (no blend: for the
 // samples-per-pixel view). Convex weights: values in [0, 1] stay in [0, 1].
+#include "lib/finite.glsl"
 
-uniform sampler2D t_value;       // half-resolution value in .r (AO target: (A, z))
-uniform sampler2D t_position_lo; // half-resolution camera-space position, w = 0 for sky
-uniform sampler2D t_position;    // full-resolution camera-space position, w = 0 for sky
-uniform sampler2D t_normal;      // full-resolution camera-space unit normal
-uniform ivec2 u_lo_size_px;      // half-resolution size, px
-uniform float u_edge_sharpness;  // E, [0, 100] (the filter's edge sharpness)
-uniform float u_sky_value;       // value written on sky pixels (1 for A, 0 for samples)
-uniform int u_mode;              // 0 = joint bilateral blend, 1 = nearest plane only
+uniform sampler2D t_value;       // a(q): half-resolution value in .r (A in [0, 1], or spp ≥ 0)
+uniform sampler2D t_position_lo; // P_q: half-resolution camera-space position, m; w = 0 sky
+uniform sampler2D t_position;    // C: full-resolution camera-space position, m; w = 0 sky
+uniform sampler2D t_normal;      // n̂_C: full-resolution camera-space unit normal, |n̂| = 1
+uniform ivec2 u_lo_size_px;      // ⌈W/2⌉×⌈H/2⌉, half-resolution size, px, ≥ 1
+uniform float u_edge_sharpness;  // E, the filter's edge sharpness, [0, 100]
+uniform float u_sky_value;       // a on sky pixels: 1 for A, 0 for samples per pixel
+uniform int u_mode;              // mode: 0 = joint bilateral blend, 1 = nearest plane only
 
 out vec2 o_value;  // (value, full-resolution camera-space z; 0 for sky)
 
 float plane_distance(ivec2 q, vec3 C, vec3 n_C, float inv_d) {
     vec4 P = texelFetch(t_position_lo, q, 0);
-    if (P.w == 0.0 || !(P.z < 0.0 && P.z > -3.0e38)) {
-        return 3.0e38;  // sky, or a z that is NaN/Inf: never a match
+    if (P.w == 0.0 || !finite_in_front(P.z)) {
+        return FINITE_MAX;  // sky, or a z that is NaN/Inf: never a match
     }
     float t = abs(dot(n_C, P.xyz - C)) * inv_d;
-    return t < 3.0e38 ? t : 3.0e38;  // NaN (a NaN normal) → no match
+    return finite_or(t, FINITE_MAX);  // NaN (a NaN normal) → no match
 }
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     vec4 C4 = texelFetch(t_position, px, 0);
-    if (C4.w == 0.0 || !(C4.z < 0.0 && C4.z > -3.0e38)) {
+    if (C4.w == 0.0 || !finite_in_front(C4.z)) {
         o_value = vec2(u_sky_value, 0.0);
         return;
     }
@@ -49,8 +50,8 @@ void main() {
     float sum = 0.0;
     float wsum = 0.0;
     if (u_mode == 0) {
-        for (int k = 0; k < 4; ++k) {
-            ivec2 o = ivec2(k & 1, k >> 1);
+        for (int i = 0; i < 4; ++i) {
+            ivec2 o = ivec2(i & 1, i >> 1);
             ivec2 q = clamp(base + o, ivec2(0), hi);
             float b = (o.x == 1 ? f.x : 1.0 - f.x) * (o.y == 1 ? f.y : 1.0 - f.y);
             float w_d = 1.0 - u_edge_sharpness * 100.0 * plane_distance(q, C, n_C, inv_d);
@@ -69,8 +70,8 @@ void main() {
     // home wins ties: a neighbour must be closer by 10⁻⁴ of the depth.
     ivec2 best = home;
     float best_t = plane_distance(home, C, n_C, inv_d);
-    for (int k = 0; k < 9; ++k) {
-        ivec2 q = clamp(home + ivec2(k % 3 - 1, k / 3 - 1), ivec2(0), hi);
+    for (int i = 0; i < 9; ++i) {
+        ivec2 q = clamp(home + ivec2(i % 3 - 1, i / 3 - 1), ivec2(0), hi);
         float t = plane_distance(q, C, n_C, inv_d);
         if (t + 1e-4 < best_t) {
             best_t = t;
