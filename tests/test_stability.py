@@ -12,11 +12,13 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from app import DEFAULT_SCENE, cli
+from app import DEFAULT_SCENE, ROOT, cli
 from app import params as P
 from app.analysis import stability as S
 from app.camera import Camera, perspective
+from app.commands.stability import summary_line
 from app.derived import band_sample_counts
+from app.frontend import resolve_camera
 from app.params import TABLE, Params, notices, scene_defaults
 from app.passes import alchemy as alchemy_pass
 from app.passes import bilateral as bilateral_pass
@@ -24,7 +26,7 @@ from app.passes import hbao as hbao_pass
 from app.passes import vo as vo_pass
 from app.passes.gbuffer import proj_info
 from app.scene import load_scene
-from app.synthetic import flat_plane
+from app.synthetic import flat_plane, make_scene, quad
 
 import oracle
 
@@ -152,6 +154,113 @@ def test_a_broken_expectation_or_a_crash_is_a_failure(gl):
     assert "IndexError" in out[1].error
 
 
+def test_an_expectation_that_cannot_apply_never_hides_nan(gl):
+    """n/a excuses the case's own expectation only: NaN/Inf in what the AO read still fails."""
+    ctx, programs = gl
+    scene, cam = flat_plane()
+    case = S.Case(
+        "n/a but poisoned",
+        "test",
+        "cannot apply",
+        lambda i, a: [S._poisoned(i, a)],
+        lambda f, a, i: S.not_applicable("nothing to measure"),
+    )
+    with ctx:
+        (r,) = S.run_matrix(ctx, S.Inputs(scene, cam, Params(), (32, 18)), [case], ("alchemy",))
+    assert r.verdict == "FAIL" and r.gbuffer_nonfinite > 0
+    assert "NaN/Inf G-buffer values" in r.measured
+
+
+# --- checks that cannot apply to a scene say n/a and why -------------------------------------
+
+NA_SIZE = (48, 27)
+
+
+def plane_200m():
+    """A 200 m floor seen whole by the fitted camera, as `aostudio stability` frames a scene
+    with no camera: nothing reaches the frame edge, and the near plane lies about 118 m out."""
+    s = 100.0
+    floor = quad([(-s, 0, s), (s, 0, s), (s, 0, -s), (-s, 0, -s)], "floor")
+    scene = make_scene([floor], "plane-200m")
+    return scene, resolve_camera(scene, NA_SIZE)
+
+
+def test_checks_that_cannot_apply_to_a_200_m_plane_say_na_and_why(gl):
+    """The tester's 200 m plane: 'edge bias +nan' and 'no geometry in common' were FAILs."""
+    ctx, programs = gl
+    scene, cam = plane_200m()
+    assert cam.near > 10.0  # "far 10 m" then leaves no view at all
+    inputs = S.Inputs(scene, cam, Params(scene_defaults(scene.diagonal)), NA_SIZE)
+    cases = [S.BY_NAME[n] for n in ("screen edge, guard band", "far 10 m", "plane z32f")]
+    with ctx:
+        out = S.run_matrix(ctx, inputs, cases, ALGOS, programs=programs)
+    by = {(r.case, r.algo): r for r in out}
+    for algo in ALGOS:
+        edge, far, plane = (by[(c.name, algo)] for c in cases)
+        assert edge.verdict == "n/a", edge.measured
+        assert "never reaches the frame edge" in edge.measured
+        assert far.verdict == "n/a" and "not in front of the far plane" in far.measured
+        for r in (edge, far):
+            assert "nan" not in r.measured.lower() and r.value is None
+            assert r.nonfinite == 0 and 0.0 <= r.a_min <= r.a_max <= 1.0  # still checked
+        assert plane.verdict == "pass"  # a check that applies still runs
+    counts = S.summary(out)
+    assert counts == {"pass": len(ALGOS), "n/a": 2 * len(ALGOS), "FAIL": 0, "error": 0}
+    n = len(out)
+    assert (
+        summary_line(out) == f"{n} checks: {len(ALGOS)} pass, {2 * len(ALGOS)} n/a, 0 FAIL, 0 error"
+    )
+
+
+def test_a_clip_plane_that_cuts_every_pixel_away_is_na(gl):
+    """near 1 m in front of an object 0.3 m from the camera: nothing left to compare."""
+    ctx, programs = gl
+    scene = make_scene([S.box((-0.05, 0, -0.05), (0.05, 0.1, 0.05))], "small box")
+    cam = Camera((0.2, 0.2, 0.2), (0.0, 0.05, 0.0), fov_y=50.0, near=0.01, far=5.0)
+    inputs = S.Inputs(scene, cam, Params(scene_defaults(scene.diagonal)), NA_SIZE)
+    with ctx:
+        (r,) = S.run_matrix(ctx, inputs, [S.BY_NAME["near 1 m"]], ("alchemy",), programs=programs)
+    assert r.verdict == "n/a"
+    assert r.measured.startswith("no geometry in view between near 1 m and far 5 m")
+
+
+def _edge_case(geometry, bias_guard, bias_none, guard_band=20.0):
+    """edge_bias() on frames [default guard, none, reference]: A = 0.8 on the reference, and
+    the other two lighter by the given bias everywhere."""
+    h, w = geometry.shape
+    pos = np.zeros((h, w, 4), np.float32)
+    pos[..., 2] = -1.0
+    pos[..., 3] = geometry
+    scene, cam = flat_plane()
+    frames = []
+    for bias in (bias_guard, bias_none, 0.0):
+        setup = S.Setup(scene, cam, Params({"guard_band": guard_band}), (w, h))
+        a = np.full((h, w), 0.8 + bias, np.float32)
+        frames.append(S.Frame(setup, a, a, a, a, pos, pos, pos, a * 0, np.eye(4), 1.0, 0))
+    return S.edge_bias()(frames, "alchemy", None)
+
+
+def test_the_edge_check_applies_only_where_geometry_reaches_the_frame_edge():
+    h, w = 36, 64
+    inside = np.zeros((h, w), bool)
+    inside[3:-3, 3:-3] = True  # in the edge strip, but never on the border
+    out = _edge_case(inside, 0.0, 0.0)
+    assert not out.applies and "never reaches the frame edge (0 of 196 border px" in out.measured
+    touching = np.ones((h, w), bool)
+    # The guard band removes most of a visible edge bias: pass.
+    out = _edge_case(touching, 0.02, 0.05)
+    assert out.applies and out.ok and out.value == pytest.approx(0.02, abs=1e-6)
+    # It makes a visible bias worse: FAIL.
+    assert not _edge_case(touching, 0.05, 0.03).ok
+    # Too light at the edge even with the guard band: FAIL.
+    assert not _edge_case(touching, 0.07, 0.1).ok
+    # Without a guard band the edge is within the noise: nothing to remove, no order asked.
+    out = _edge_case(touching, 0.004, 0.002)
+    assert out.ok and "noise" in out.measured
+    # With no guard band in the scene's parameters there is nothing to compare.
+    assert not _edge_case(touching, 0.0, 0.0, guard_band=0.0).applies
+
+
 # --- the shader fixes the matrix needed -----------------------------------------------------
 
 
@@ -238,6 +347,53 @@ def test_the_notices_predict_what_the_gpu_does(make_pipeline):
         assert (err > 0.01) == warned, (near, err)
 
 
+SMALL_R = 0.0476  # Ingenuity's scene radius: 3 % of its 1.59 m diagonal
+
+
+def test_notices_see_relief_on_a_small_object_with_a_tiny_near_plane():
+    """d24 and d32f at near 1e-4 m on a 1.6 m object 2.2 m away: the flat-plane rule alone
+    (no depth) is silent, and the tester measured mean |ΔA| 0.033 (d24) and 0.019 (d32f, far
+    ∞) there; told how far the geometry reaches, the table warns."""
+    p = Params({"r": SMALL_R, "depth": "d24"})
+    view = {"near": 1e-4, "far": 4.36, "fov_y": 45.0}
+    assert notices(p, **view) == []
+    (text,) = notices(p, **view, depth=2.2)
+    assert text.startswith("depth=d24 with near = 0.0001 m") and "relief" in text
+    assert "near >=" in text and "beta >=" in text and "depth=z32f" in text
+    (text,) = notices(p.replace(depth="d32f"), near=1e-4, far=math.inf, fov_y=45.0, depth=2.2)
+    assert text.startswith("depth=d32f") and "relief" in text
+    # Each fix it names silences it.
+    near_fix = float(text.split("near >= ")[1].split(" m")[0])
+    beta_fix = float(text.split("beta >= ")[1].split(" ")[0])
+    d32f = p.replace(depth="d32f")
+    assert notices(d32f, near=near_fix * 1.01, far=math.inf, fov_y=45.0, depth=2.2) == []
+    assert notices(d32f.replace(beta=beta_fix * 1.01), near=1e-4, far=math.inf, depth=2.2) == []
+    assert notices(p.replace(depth="z32f"), **view, depth=2.2) == []
+    # The file's own near plane (0.66 m) and a 1 cm one are fine at 24 bits.
+    assert notices(p, near=0.66, far=4.36, fov_y=45.0, depth=2.2) == []
+    assert notices(p, near=0.01, far=4.36, fov_y=45.0, depth=2.2) == []
+
+
+def test_the_relief_notice_covers_the_small_object_in_the_matrix(gl):
+    """The matrix passes its own view depth to the table: on Ingenuity the two tiny-near cases
+    that failed with no notice pass because the notice was given, and the output does differ
+    from linear z there."""
+    ctx, programs = gl
+    scene = load_scene(ROOT / "assets" / "scenes" / "Ingenuity" / "Ingenuity.glb")
+    cam = resolve_camera(scene, CI_SIZE)
+    inputs = S.Inputs(scene, cam, Params(scene_defaults(scene.diagonal)), CI_SIZE)
+    cases = [S.BY_NAME["near 1e-4 m"], S.BY_NAME["near 1e-4, far ∞, d32f"]]
+    with ctx:
+        out = S.run_matrix(ctx, inputs, cases, ("alchemy",), programs=programs)
+    for r in out:
+        assert r.verdict == "pass", r.measured
+        assert len(r.notices) == 1 and "relief" in r.notices[0], r.notices
+        assert r.value > 1e-3  # d24/d32f at near 1e-4 m really moves A
+    # Without the view's depth the table would have said nothing on the finite-far case.
+    d24 = inputs.params.replace(depth="d24")
+    assert notices(d24, near=1e-4, far=cam.far, fov_y=cam.fov_y) == []
+
+
 def test_render_prints_the_notices(gl, tmp_path, capsys):
     out = tmp_path / "a.npy"
     code = cli.main(["render", "--size", "32x18", "--set", "depth=d16", "--out", str(out)])
@@ -299,6 +455,27 @@ def test_stability_command_exits_1_when_a_case_fails(gl, tmp_path, capsys, monke
     md = (tmp_path / "report.md").read_text()
     assert "## Failures" in md and "**FAIL**" in md
     capsys.readouterr()
+
+
+def test_stability_command_counts_na_apart_and_exits_0(gl, tmp_path, capsys, monkeypatch):
+    never = S.Case(
+        "needs something",
+        "test",
+        "cannot apply here",
+        S.BY_NAME["empty scene"].setups,
+        lambda f, a, i: S.not_applicable("the view lacks it"),
+    )
+    monkeypatch.setattr(S, "CASES", (never, S.BY_NAME["empty scene"]))
+    argv = ["stability", "--size", "32x18", "--large", "none", "--algos", "alchemy"]
+    code = cli.main([*argv, "--out", str(tmp_path)])
+    stdout = capsys.readouterr().out
+    assert code == 0, stdout
+    assert "2 checks: 1 pass, 1 n/a, 0 FAIL, 0 error" in stdout
+    md = (tmp_path / "report.md").read_text()
+    assert "## Failures" not in md
+    assert "## Not applicable to this scene" in md and "*needs something* (alchemy): the view" in md
+    assert "| needs something | alchemy | n/a |" in md
+    assert '<td class="na">n/a</td>' in (tmp_path / "report.html").read_text()
 
 
 # --- property tests: the oracles and the parameter table ------------------------------------

@@ -11,8 +11,10 @@ every algorithm the runner records:
 - the flat-plane error, max |1 − A| (raw and filtered) on frames whose only geometry is a
   plane, where A = 1 is the truth;
 - the case's own expectation (``measured`` says the number it found) and a verdict:
-  ``pass``, ``FAIL`` (a NaN/Inf, a value outside [0, 1] or a broken expectation) or ``error``
-  (an exception; its message is kept);
+  ``pass``, ``n/a`` (finite and in range, but the expectation cannot apply to this scene or
+  view, e.g. no geometry reaches the frame edge or none survives the clip planes: ``measured``
+  says why), ``FAIL`` (a NaN/Inf, a value outside [0, 1] or a broken expectation) or
+  ``error`` (an exception; its message is kept);
 - a thumbnail of the first frame's filtered A (grey; sky pale blue; NaN/Inf magenta;
   out of range red).
 
@@ -22,7 +24,8 @@ clamp near the near plane (checked on screen: no pixel farther than r′_max fro
 is darkened), wrong values at the screen edge (the guard band), and "more consistent
 intensity with angle" (a fixed crease under a tilting camera). Where the table predicts
 trouble (:func:`app.params.notices`), the case records the notice and checks that either the
-notice was given or the output matches its 32-bit linear-z reference.
+notice was given or the output matches its 32-bit linear-z reference. The notices see how far
+the view's geometry reaches (:func:`view_depth`), as :func:`app.params.notices` allows.
 
 The matrix calls the pipeline and never the other way round. Images are (h, w) float32, row 0
 at the top, guard band cropped unless a name says ``_full``.
@@ -135,6 +138,17 @@ class Outcome:
     ok: bool
     measured: str
     value: float | None = None
+    applies: bool = True  # False: the expectation cannot apply here (``measured`` says why)
+
+
+def not_applicable(why: str) -> Outcome:
+    """The case's expectation cannot apply to this scene or view; ``why`` says what is missing."""
+    return Outcome(True, why, None, applies=False)
+
+
+# Fewer geometry pixels than this and a mean over them says nothing (a sliver at the frame edge,
+# a few px left between the clip planes).
+MIN_GEOMETRY_PX = 10
 
 
 @dataclass(frozen=True)
@@ -178,7 +192,7 @@ class Result:
     group: str
     algo: str
     expect: str
-    verdict: str  # pass | FAIL | error
+    verdict: str  # pass | n/a | FAIL | error
     measured: str = ""
     a_min: float = math.nan
     a_max: float = math.nan
@@ -302,8 +316,8 @@ def run_case(renderer: _Renderer, case: Case, inputs: Inputs, algo: str) -> Resu
     try:
         setups = case.setups(inputs, algo)
         res.size = tuple(setups[0].size)
-        res.notices = _notices_for(setups[0])
         frames = [renderer.render(s, algo) for s in setups]
+        res.notices = _notices_for(setups[0], view_depth(frames))
         _measure(res, frames)
         if case.poisoned:
             res.gbuffer_nonfinite = 0
@@ -311,7 +325,10 @@ def run_case(renderer: _Renderer, case: Case, inputs: Inputs, algo: str) -> Resu
         res.measured = outcome.measured
         res.value = outcome.value
         clean = res.nonfinite == 0 and res.gbuffer_nonfinite == 0 and res.out_of_range == 0
+        # Finiteness and range always apply: n/a only where they hold.
         res.verdict = "pass" if clean and outcome.ok else "FAIL"
+        if clean and not outcome.applies:
+            res.verdict = "n/a"
         if not clean:
             bad = []
             if res.nonfinite:
@@ -359,12 +376,26 @@ def run_matrix(
     return results
 
 
-def _notices_for(setup: Setup) -> list[str]:
+def view_depth(frames: Sequence[Frame], quantile: float = 99.0) -> float | None:
+    """How far the view's geometry reaches (m): the distance ``quantile`` % of its pixels lie
+    within (a few stray far pixels do not count), read from the first frame with linear z
+    (exact; a 16-bit frame rounds far points onto the far plane), else the first frame. None
+    without geometry, or when the frames are of a lone plane (:func:`app.params.notices` then
+    keeps to its flat-plane rule)."""
+    if not frames or frames[0].setup.plane:
+        return None
+    f = next((f for f in frames if f.setup.params["depth"] == "z32f"), frames[0])
+    d = -f.position[..., 2][f.geometry]
+    d = d[np.isfinite(d) & (d > 0)]
+    return float(np.percentile(d, quantile)) if d.size else None
+
+
+def _notices_for(setup: Setup, depth: float | None = None) -> list[str]:
     notices = getattr(P, "notices", None)
     if notices is None:
         return []
     cam = setup.camera
-    return list(notices(setup.params, near=cam.near, far=cam.far, fov_y=cam.fov_y))
+    return list(notices(setup.params, near=cam.near, far=cam.far, fov_y=cam.fov_y, depth=depth))
 
 
 def _measure(res: Result, frames: list[Frame]) -> None:
@@ -393,7 +424,7 @@ def _measure(res: Result, frames: list[Frame]) -> None:
 
 
 def summary(results: Sequence[Result]) -> dict[str, int]:
-    out = {"pass": 0, "FAIL": 0, "error": 0}
+    out = {"pass": 0, "n/a": 0, "FAIL": 0, "error": 0}
     for r in results:
         out[r.verdict] = out.get(r.verdict, 0) + 1
     return out
@@ -497,14 +528,45 @@ def all_equal(value: float = 1.0, tol: float = 0.0):
     return check
 
 
+def no_geometry(f: Frame) -> Outcome | None:
+    """n/a when frame ``f`` shows fewer than MIN_GEOMETRY_PX pixels of geometry (the view, or
+    its clip planes, leave nothing to measure), else None."""
+    cam = f.setup.camera
+    if not cam.near < cam.far:  # e.g. near 1 m on a scene whose far plane is 5 cm away
+        return not_applicable(
+            f"the near plane ({cam.near:g} m) is not in front of the far "
+            f"plane ({cam.far:g} m): no view"
+        )
+    n = int(f.geometry.sum())
+    if n >= MIN_GEOMETRY_PX:
+        return None
+    what = "no geometry" if n == 0 else f"only {n} px of geometry"
+    return not_applicable(
+        f"{what} in view between near {cam.near:g} m and far {cam.far:g} m: nothing to compare"
+    )
+
+
+def no_common_geometry(a: Frame, b: Frame) -> Outcome | None:
+    """n/a when frames ``a`` and ``b`` share fewer than MIN_GEOMETRY_PX geometry pixels."""
+    for f in (a, b):
+        out = no_geometry(f)
+        if out is not None:
+            return out
+    n = int((a.geometry & b.geometry).sum())
+    if n >= MIN_GEOMETRY_PX:
+        return None
+    return not_applicable(f"only {n} px have geometry in both {a.setup.label} and the reference")
+
+
 def close_to_reference(mean_tol: float, max_tol: float | None = None, which="filtered"):
     """Frame 0 against frame 1 (the reference) on pixels with geometry in both."""
 
     def check(frames, algo, inputs):
         a, b = frames[0], frames[1]
+        na = no_common_geometry(a, b)
+        if na is not None:
+            return na
         both = a.geometry & b.geometry
-        if not both.any():
-            return Outcome(False, "no geometry in common with the reference")
         d = np.abs(getattr(a, which) - getattr(b, which))[both]
         mean, worst = float(d.mean()), float(d.max())
         ok = mean <= mean_tol and (max_tol is None or worst <= max_tol)
@@ -522,7 +584,9 @@ def noticed_or_close(mean_tol: float):
 
     def check(frames, algo, inputs):
         out = ref(frames, algo, inputs)
-        notes = _notices_for(frames[0].setup)
+        notes = _notices_for(frames[0].setup, view_depth(frames))
+        if not out.applies:
+            return out
         if out.ok:
             return Outcome(True, out.measured + ("; notice given" if notes else ""), out.value)
         if notes:
@@ -550,11 +614,14 @@ def ordered(direction: int, tol: float = 1e-6, which="raw"):
 def mean_at_least(bound: float, frac: float | None = None):
     def check(frames, algo, inputs):
         f = frames[0]
-        a = f.filtered[f.geometry] if f.geometry.any() else f.filtered.ravel()
+        na = no_geometry(f)  # sky is A = 1: a mean over it would pass for nothing
+        if na is not None:
+            return na
+        a = f.filtered[f.geometry]
         mean = float(a.mean())
         if frac is None:
             return Outcome(mean >= bound, f"mean A = {mean:.4f} (≥ {bound:g})", mean)
-        share = float((f.raw[f.geometry] >= bound).mean()) if f.geometry.any() else 1.0
+        share = float((f.raw[f.geometry] >= bound).mean())
         return Outcome(
             share >= frac,
             f"{share:.2%} of px have raw A ≥ {bound:g} (≥ {frac:.0%}); mean {mean:.4f}",
@@ -569,6 +636,9 @@ def full_samples():
 
     def check(frames, algo, inputs):
         f = frames[0]
+        na = no_geometry(f)
+        if na is not None:
+            return na
         p = f.setup.params
         full = {
             "alchemy": p["s"],
@@ -576,7 +646,7 @@ def full_samples():
             "hbao": p["hbao_directions"] * p["hbao_steps"],
         }[algo]
         spp = f.spp[f.geometry]
-        share = float((spp == full).mean()) if spp.size else 0.0
+        share = float((spp == full).mean())
         return Outcome(share == 1.0, f"{share:.2%} of geometry px took all {full} samples", share)
 
     return check
@@ -667,6 +737,21 @@ def tilt_consistent():
 
 EDGE_REF_GUARD = 256  # px at 720p: as wide as the largest r′_max default, so no tap leaves it
 EDGE_BOUND = 0.06  # measured at the default 20 px: Alchemy +0.024..0.036, HBAO +0.020..0.027
+# A guard band moves every pixel's sample pattern (the rotation hashes read the pixel), so the
+# frames differ by noise even far from the edge: the interior's mean A shifted by up to 0.014
+# between them (SteampunkRobot, Alchemy, 160×90). Only an edge bias above this shows.
+EDGE_NOISE = 0.01
+# Share of the frame's border pixels that must be geometry for the edge to be measured: fewer,
+# and the object does not reach the edge (off-frame taps would find nothing either way).
+EDGE_MIN_SHARE = 0.01
+
+
+def frame_border(shape) -> np.ndarray:
+    """(h, w) bool: the outermost row and column on every side."""
+    m = np.zeros(shape, bool)
+    m[0] = m[-1] = True
+    m[:, 0] = m[:, -1] = True
+    return m
 
 
 def edge_strip(f: Frame) -> np.ndarray:
@@ -683,17 +768,29 @@ def edge_bias():
 
     def check(frames, algo, inputs):
         ref = frames[2]
+        g = frames[0].setup.params["guard_band"]
+        if g == 0:
+            return not_applicable("the scene's guard band is 0: nothing to compare with none")
+        border = frame_border(ref.geometry.shape)
+        touching = int((border & ref.geometry).sum())
+        if touching < max(1.0, EDGE_MIN_SHARE * border.sum()):
+            return not_applicable(
+                f"the object never reaches the frame edge ({touching} of {border.sum()} "
+                "border px are geometry)"
+            )
         bias = []
         for f in frames[:2]:
-            m = edge_strip(f) & ref.geometry
-            bias.append(float((f.filtered - ref.filtered)[m].mean()) if m.any() else math.nan)
-        ok = bias[0] <= EDGE_BOUND and (algo == "vo" or bias[0] < bias[1])
-        return Outcome(
-            ok,
-            f"edge bias {bias[0]:+.4f} with g = {frames[0].setup.params['guard_band']} "
-            f"px at 720p, {bias[1]:+.4f} with none (≤ {EDGE_BOUND:g})",
-            bias[0],
+            m = edge_strip(f) & ref.geometry  # not empty: the border is part of the strip
+            bias.append(float((f.filtered - ref.filtered)[m].mean()))
+        text = (
+            f"edge bias {bias[0]:+.4f} with g = {g} px at 720p, {bias[1]:+.4f} with none "
+            f"(≤ {EDGE_BOUND:g})"
         )
+        better = algo == "vo" or bias[0] < bias[1]
+        if not better and bias[1] <= EDGE_NOISE:
+            better = True
+            text += f"; with none it is within the {EDGE_NOISE:g} noise: nothing to remove"
+        return Outcome(bias[0] <= EDGE_BOUND and better, text, bias[0])
 
     return check
 
@@ -1025,6 +1122,9 @@ def _large_reference(inputs, algo):
 def _large_check(mean_tol: float):
     def check(frames, algo, inputs):
         a, b = frames
+        na = no_geometry(a) or no_geometry(b)  # two sizes: no pixelwise overlap to take
+        if na is not None:
+            return na
         ma = float(a.filtered[a.geometry].mean())
         mb = float(b.filtered[b.geometry].mean())
         d = abs(ma - mb)
