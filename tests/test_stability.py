@@ -315,6 +315,29 @@ def test_filter_skips_nan_and_inf_in_the_gbuffer(make_pipeline):
         assert np.isfinite(a).all() and a.min() >= 0 and a.max() <= 1, which
 
 
+def _mean_a(make_pipeline, scene, size, params, algo):
+    cam = resolve_camera(scene, size)
+    pipe = make_pipeline(scene, size, params)
+    pipe.render(cam, algos=(algo,))
+    pos, _ = pipe.read_gbuffer(crop=True)
+    return float(pipe.read_ao("filtered", algo=algo)[pos[..., 3] != 0].mean())
+
+
+def test_hbao_at_half_resolution_is_hbao_at_half_the_pixels(make_pipeline):
+    """Why "scene, AO at half resolution" runs HBAO at >= 640x360 (HALF_RES_SIZE): at 320x180
+    half-resolution HBAO is lighter than full resolution by more than the case's 0.02, yet
+    within 0.015 of full-resolution HBAO at 160x90. The upsampler is not at fault: HBAO's
+    whole-pixel steps change with the pixel size."""
+    scene = load_scene(ROOT / "assets" / "scenes" / "JapaneseTemple" / "JapaneseTemple.glb")
+    p = Params(scene_defaults(scene.diagonal))
+    full = _mean_a(make_pipeline, scene, (320, 180), p, "hbao")
+    half = _mean_a(make_pipeline, scene, (320, 180), p.replace(ao_scale=0.5), "hbao")
+    small = _mean_a(make_pipeline, scene, (160, 90), p, "hbao")
+    assert half - full > 0.03, (half, full)
+    assert abs(half - small) < 0.015, (half, small)
+    assert S.HALF_RES_SIZE["hbao"][1] >= 360
+
+
 # --- the table's notices --------------------------------------------------------------------
 
 

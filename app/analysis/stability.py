@@ -1137,12 +1137,25 @@ def _large_check(mean_tol: float):
     return check
 
 
-def _at_least_slide_size(setups):
-    """The same frames at no less than SLIDE_SIZE (a half-resolution AO at 64×36 measures the
-    target size, not the upsampler)."""
+# The smallest target at which "AO at half resolution keeps the full-resolution level" is
+# asked. Every method reads whole pixels within r′, so once the half-resolution target leaves
+# r′ only a few px wide, A follows the pixel size rather than the upsampler. HBAO marches
+# N = min(N_s, r′) whole-pixel steps: at 320×180 its half-resolution target is 160×90, r′ there
+# is 2–5 px, and the fewer, coarser steps raise A by up to 0.062 (JapaneseTemple 0.923 vs
+# 0.861), much as full-resolution HBAO at 160×90 does by itself (0.915): the half-resolution
+# path reproduces the method at its own pixel size. At 640×360 the eleven repository scenes
+# shift by ≤ 0.007 (HBAO) and ≤ 0.012 (VO, 0.023 at 320×180); Alchemy stays within 0.017 at
+# 320×180.
+HALF_RES_SIZE = {"alchemy": (320, 180), "vo": (640, 360), "hbao": (640, 360)}
+
+
+def _at_least_half_res_size(setups):
+    """The same frames at no less than HALF_RES_SIZE[algo] (a half-resolution AO at 64×36
+    measures the target size, not the upsampler)."""
 
     def build(inputs, algo):
-        size = inputs.size if inputs.size[1] >= SLIDE_SIZE[1] else SLIDE_SIZE
+        least = HALF_RES_SIZE.get(algo, SLIDE_SIZE)
+        size = inputs.size if inputs.size[1] >= least[1] else least
         return [replace(s, size=size) for s in setups(inputs, algo)]
 
     return build
@@ -1576,8 +1589,9 @@ if "ao_scale" in P.BY_NAME:  # AO at half resolution, upsampled (where the pipel
         Case(
             "scene, AO at half resolution",
             "target",
-            "at ≥ 320×180, keeps the full-resolution level: |Δ mean A| ≤ 0.02",
-            _at_least_slide_size(_scene_pair({"ao_scale": 0.5})),
+            "at ≥ 320×180 (VO and HBAO, which need r′ to span more pixels: ≥ 640×360), keeps "
+            "the full-resolution level: |Δ mean A| ≤ 0.02",
+            _at_least_half_res_size(_scene_pair({"ao_scale": 0.5})),
             _large_check(0.02),
         ),
         Case(
