@@ -7,8 +7,9 @@ validation, presets and the GUI sliders. Names are the paper's symbols (`sigma`,
 Scale. The estimator (algorithms.md §1) is not scale-free: σ stands for π·u, a length, and ε is
 added to v·v, an area. The talk's σ = 1, ε = 10⁻⁵ suit a metre-scale scene with r ≈ 1 m. Our
 scenes span 7 cm to 37 m, so when neither a preset nor ``--set`` gives them, r, σ and ε come
-from the scene (:func:`scene_defaults`): r = R_FRACTION × bounding-box diagonal, σ = 1·(L/1 m),
-ε = 10⁻⁵·(L/1 m)² with L that r. Scaling a scene by λ then leaves its AO unchanged.
+from the scene (:func:`scene_defaults`): r = R_FRACTION × bounding-box diagonal, σ = 0.25·L
+(SIGMA_PER_R, fitted to the ray-traced truth), ε = 10⁻⁵·(L/1 m)² with L that r. Scaling a
+scene by λ then leaves its AO unchanged.
 β multiplies the depth d (the term is v·n̂ − β·d), so it is already scale-free.
 """
 
@@ -150,7 +151,7 @@ TABLE: tuple[Param, ...] = (
         hi=1e6,
         log=False,
         doc="Strength multiplier σ (= π·u). Higher = darker shadowing, lower = lighter. σ = 0 "
-        "gives A = 1. A length: scene default 1·(L/1 m), L the scene's default r.",
+        "gives A = 1. A length: scene default 0.25·L (SIGMA_PER_R), L the scene's default r.",
     ),
     Param(
         name="k",
@@ -684,7 +685,10 @@ def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
 # The shipped strength and guard as multiples of r: σ stands for π·u, a length, and ε is added to
 # v·v, an area, so both scale with r (module doc). The ratios come from the fit in
 # docs/speed-accuracy.md ("The shipped default").
-SIGMA_PER_R = 1.0
+# σ/r = 0.25: the least-squares fit of Alchemy (k = 1) to its own falloff g (u = r/π, as compare
+# and sweep score it) over the eleven repository scenes, benchmarks/fit_default.py; the talk's
+# σ = r was about four times too strong for that normalised integral.
+SIGMA_PER_R = 0.25
 EPSILON_PER_R2 = 1e-5
 # What follows r unless given: σ, ε and the VO and HBAO radii (every method measures the same
 # neighbourhood as Alchemy's r unless told otherwise).

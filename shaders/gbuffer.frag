@@ -2,6 +2,7 @@
 // G-buffer: camera-space position (RGBA32F, w = 1 where there is geometry, 0 for sky) and
 // camera-space unit normal (RGBA32F). The AO and filter passes read only these.
 #include "lib/depth.glsl"
+#include "lib/finite.glsl"
 
 // NORMALS: 0 = face (geometric, from screen derivatives of the position), 1 = interpolated.
 #ifndef NORMALS
@@ -20,13 +21,13 @@
 #define ALPHA_MASK 0
 #endif
 
-uniform vec2 u_size_px;           // full target size incl. guard band, px
-uniform vec4 u_proj_info;         // see lib/depth.glsl
-uniform float u_near;             // near plane distance, m (> 0)
-uniform float u_far;              // far plane distance, m; <= 0 = infinite
-uniform sampler2D t_alpha;        // base-colour alpha (R channel), glTF uv space
-uniform float u_alpha_factor;     // baseColorFactor.a, [0, 1]
-uniform float u_alpha_cutoff;     // alphaCutoff, [0, 1]
+uniform vec2 u_size_px;           // W×H, full target size incl. guard band, px, ≥ 1
+uniform vec4 u_proj_info;         // proj_info: projection terms (lib/depth.glsl), finite
+uniform float u_near;             // n, near plane distance, m, > 0
+uniform float u_far;              // f, far plane distance, m, > n; ≤ 0 = infinite
+uniform sampler2D t_alpha;        // α(uv): base-colour alpha in R, glTF uv space, [0, 1]
+uniform float u_alpha_factor;     // baseColorFactor.a, alpha multiplier, [0, 1]
+uniform float u_alpha_cutoff;     // alphaCutoff: alpha below it is discarded, [0, 1]
 
 in vec3 v_position_vs;
 in vec3 v_normal_vs;
@@ -67,12 +68,12 @@ void main() {
     vec3 n = interp_len > 1e-30 ? interp / interp_len
            : (face_len > 1e-30 ? face / face_len : vec3(0.0, 0.0, 1.0));
 #endif
-    if (any(isnan(n)) || any(isinf(n))) {
+    if (!is_finite(n)) {
         n = vec3(0.0, 0.0, 1.0);
     }
 #if NORMALS == 0
-    // Face the camera whatever the derivatives' orientation (on a 1-px target llvmpipe's
-    // dFdx/dFdy give the opposite sign, which turned the normal away from the eye).
+    // Face the camera whatever the derivatives' orientation: on a 1-px target llvmpipe's
+    // dFdx/dFdy have the opposite sign, which would turn the normal away from the eye.
     if (dot(n, v_position_vs) > 0.0) {
         n = -n;
     }

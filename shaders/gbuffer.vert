@@ -1,7 +1,7 @@
 #version 330 core
-uniform mat4 u_view;           // world → camera (camera looks down −z)
-uniform mat4 u_proj;           // camera → clip, frustum widened for the guard band
-uniform mat3 u_normal_matrix;  // inverse-transpose of u_view's 3×3 (world → camera normals)
+uniform mat4 u_view;           // V: world → camera, m; rigid (camera looks down −z)
+uniform mat4 u_proj;           // proj: camera → clip, GL perspective widened for the guard band
+uniform mat3 u_normal_matrix;  // inverse-transpose of V's 3×3: world → camera normals, invertible
 
 in vec3 in_position;  // world space, m
 in vec3 in_normal;    // world space, unit

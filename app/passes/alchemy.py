@@ -32,7 +32,8 @@ def uniforms(params, proj_scale: float, size: tuple[int, int], px_scale: float =
 
 
 class AlchemyPass(AOPass):
-    """Alchemy AO (§1): ``ao`` = (A, z), ``spp`` = samples taken (the LOD view)."""
+    """Alchemy AO (docs/algorithms.md §1): ``ao`` = (A, z), ``spp`` = samples taken (the LOD
+    view)."""
 
     fragment = "alchemy.frag"
 

@@ -1,4 +1,4 @@
-"""Separable cross-bilateral reconstruction (algorithms.md §2): horizontal, then vertical."""
+"""Separable cross-bilateral reconstruction (docs/algorithms.md §2): horizontal, then vertical."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""HBAO pass (Bavoil, Sainz, Dimitrov 2008; NVIDIA's HBAO shader; algorithms.md §4).
+"""HBAO pass (Bavoil, Sainz, Dimitrov 2008; NVIDIA's HBAO shader; docs/algorithms.md §4).
 
 Same contract as the Alchemy pass: ``ao`` (RG32F: A in [0, 1], camera-space z, 0 for sky) and
 ``spp`` (R32F: samples marched), so the shared bilateral filter runs on it unchanged.
@@ -35,7 +35,7 @@ def uniforms(
 
 
 class HBAOPass(AOPass):
-    """HBAO (§4): ``ao`` = (A, z), ``spp`` = samples marched."""
+    """HBAO (docs/algorithms.md §4): ``ao`` = (A, z), ``spp`` = samples marched."""
 
     fragment = "hbao.frag"
 

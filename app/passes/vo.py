@@ -1,4 +1,4 @@
-"""Volumetric Obscurance pass (Loos & Sloan 2010, line samples; algorithms.md §3).
+"""Volumetric Obscurance pass (Loos & Sloan 2010, line samples; docs/algorithms.md §3).
 
 Same contract as the Alchemy pass: ``ao`` (RG32F: A in [0, 1], camera-space z, 0 for sky) and
 ``spp`` (R32F: line samples taken), so the shared bilateral filter runs on it unchanged.
@@ -48,7 +48,7 @@ def uniforms(params, size: tuple[int, int], proj_info) -> dict:
 
 
 class VOPass(AOPass):
-    """Volumetric Obscurance (§3): ``ao`` = (A, z), ``spp`` = line samples."""
+    """Volumetric Obscurance (docs/algorithms.md §3): ``ao`` = (A, z), ``spp`` = line samples."""
 
     fragment = "vo.frag"
 

@@ -1,4 +1,4 @@
-// Depth and camera-space reconstruction (algorithms.md §0).
+// Depth and camera-space reconstruction (docs/algorithms.md §0).
 //
 // Conventions, stated once for every shader: camera space is right-handed and the camera looks
 // down −z, so a visible point has z_C < 0 and distance d = −z_C > 0. Pixel centres are

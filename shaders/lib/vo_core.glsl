@@ -1,5 +1,5 @@
 // Volumetric Obscurance (Loos & Sloan, I3D 2010), line samples, as pure functions: no
-// uniforms, no samplers (algorithms.md §3).
+// uniforms, no samplers (docs/algorithms.md §3).
 //
 // A sphere of radius R, centred at C_e = C + λ·R·n̂ (the normal offset), is cut into lines;
 // each line sample measures how much of its chord lies behind the visible surface (solid).
