@@ -13,19 +13,13 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from app.fileio import atomic_write
+from app.passes import composite
 from app.passes.composite import VIEW_TITLES
 
 SHEET_VIEWS = ("env", "raw", "filtered", "lit")
-LOD_PALETTE = [
-    (26, 77, 230),
-    (26, 191, 64),
-    (242, 217, 26),
-    (242, 89, 26),
-    (217, 26, 153),
-    (140, 51, 242),
-    (26, 217, 217),
-    (255, 255, 255),
-]
+# The LOD legend's swatches (here and in the GUI): composite.LOD_PALETTE's values as 8-bit
+# numbers, rounded half up. They are not sRGB-encoded the way composite.frag shows the palette.
+LOD_PALETTE = [tuple(int(c * 255.0 + 0.5) for c in rgb) for rgb in composite.LOD_PALETTE]
 
 
 @functools.cache

@@ -3,28 +3,51 @@
 // per pixel (shader LOD) and the full frame with the guard band and its crop rectangle.
 // Output is sRGB-encoded RGBA8.
 
+// View ids and the LOD palette: app/passes/composite.py (VIEWS, LOD_PALETTE) is their home and
+// passes them in as these defines; the defaults here let the file compile alone, and
+// tests/test_shader_facts.py fails if they drift from the Python.
+#ifndef VIEW_ENV
 #define VIEW_ENV 0
+#endif
+#ifndef VIEW_RAW
 #define VIEW_RAW 1
+#endif
+#ifndef VIEW_FILTERED
 #define VIEW_FILTERED 2
+#endif
+#ifndef VIEW_LIT
 #define VIEW_LIT 3
+#endif
+#ifndef VIEW_LOD
 #define VIEW_LOD 4
+#endif
+#ifndef VIEW_FULL
 #define VIEW_FULL 5
+#endif
+// Linear RGB, one colour per band count (as on the talk's Shader LOD slide).
+const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
+    vec3(0.10, 0.30, 0.90), vec3(0.10, 0.75, 0.25), vec3(0.95, 0.85, 0.10),
+    vec3(0.95, 0.35, 0.10), vec3(0.85, 0.10, 0.60), vec3(0.55, 0.20, 0.95),
+    vec3(0.10, 0.85, 0.85), vec3(1.00, 1.00, 1.00));
+#ifndef LOD_PALETTE
+#define LOD_PALETTE LOD_PALETTE_DEFAULT
+#endif
 
 uniform sampler2D t_ao_raw;        // A before the filter, [0, 1]
 uniform sampler2D t_ao_filtered;   // A after the bilateral filter, [0, 1]
-uniform sampler2D t_position;      // camera-space position, w = 0 for sky
-uniform sampler2D t_normal;        // camera-space unit normal
-uniform sampler2D t_spp;           // samples taken per pixel
-uniform int u_view;                // VIEW_*
-uniform ivec2 u_offset_px;         // guard band g: output pixel p reads p + g
-uniform ivec2 u_full_size_px;      // size incl. guard band
-uniform int u_crop_px;             // g, for the crop rectangle of VIEW_FULL (offset is 0 there)
-uniform mat3 u_camera_to_world;    // rotates camera-space normals to world (+Y up)
-uniform float u_albedo;            // ρ, [0, 1]
-uniform int u_spb;                 // samples per band, for the LOD palette
-uniform vec3 u_sky;                // sky radiance (upper hemisphere), linear RGB
-uniform vec3 u_ground;             // ground radiance (lower hemisphere), linear RGB
-uniform vec3 u_background;         // colour of sky pixels in the lit views, linear RGB
+uniform sampler2D t_position;      // P: camera-space position, m; w = 0 for sky
+uniform sampler2D t_normal;        // n̂: camera-space unit normal, |n̂| = 1
+uniform sampler2D t_spp;           // spp: samples taken per pixel, [0, s]
+uniform int u_view;                // view: one of the VIEW_* ids above
+uniform ivec2 u_offset_px;         // (g, g): output pixel p reads p + g, px, ≥ 0 (0 for VIEW_FULL)
+uniform ivec2 u_full_size_px;      // W×H, size incl. guard band, px, ≥ 1
+uniform int u_crop_px;             // g, guard band for VIEW_FULL's crop rectangle, px, ≥ 0
+uniform mat3 u_camera_to_world;    // Vᵀ: camera-space normals → world (+Y up), a rotation
+uniform float u_albedo;            // ρ, albedo, [0, 1]
+uniform int u_spb;                 // s/B, samples per band, for the LOD palette, [1, 96]
+uniform vec3 u_sky;                // L_s, sky radiance (upper hemisphere), linear RGB, ≥ 0
+uniform vec3 u_ground;             // L_g, ground radiance (lower hemisphere), linear RGB, ≥ 0
+uniform vec3 u_background;         // colour of sky pixels in the lit views, linear RGB, [0, 1]
 
 out vec4 o_colour;
 
@@ -39,16 +62,13 @@ vec3 environment(vec3 n_ws) {
     return mix(u_ground, u_sky, 0.5 + 0.5 * clamp(n_ws.y, -1.0, 1.0));
 }
 
+// 0 samples black, then the colour of the band count that takes spp samples.
 vec3 lod_colour(float spp) {
-    // 0 samples black, then one colour per band (as on the talk's Shader LOD slide).
-    const vec3 PALETTE[8] = vec3[8](
-        vec3(0.10, 0.30, 0.90), vec3(0.10, 0.75, 0.25), vec3(0.95, 0.85, 0.10),
-        vec3(0.95, 0.35, 0.10), vec3(0.85, 0.10, 0.60), vec3(0.55, 0.20, 0.95),
-        vec3(0.10, 0.85, 0.85), vec3(1.00, 1.00, 1.00));
+    const vec3 PALETTE[] = LOD_PALETTE;
     if (spp < 0.5) {
         return vec3(0.0);
     }
-    int band = clamp(int(ceil(spp / float(max(u_spb, 1)))) - 1, 0, 7);
+    int band = clamp(int(ceil(spp / float(max(u_spb, 1)))) - 1, 0, PALETTE.length() - 1);
     return PALETTE[band];
 }
 

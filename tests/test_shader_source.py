@@ -10,7 +10,7 @@ from app.gl import shader_source
 from app.gl.programs import ShaderCompileError
 from app.gl.shader_source import ShaderSourceError
 from app.params import Params
-from app.passes import alchemy, bilateral
+from app.passes import alchemy, bilateral, composite
 
 
 def reader(files):
@@ -39,6 +39,14 @@ def test_zero_and_false_override_the_default():
     files = {"a.frag": "#version 330 core\n#ifndef N\n#define N 3\n#endif\n"}
     assert "#define N 0" in shader_source.load("a.frag", {"N": 0}, reader=reader(files)).text
     assert "#define N 0" in shader_source.load("a.frag", {"N": False}, reader=reader(files)).text
+
+
+def test_a_text_define_goes_in_verbatim():
+    files = {"a.frag": "#version 330 core\n#ifndef T\n#define T vec3[](vec3(1.0))\n#endif\n"}
+    value = shader_source.vec3_array([(0.1, 1, 2.5), (0, 0, 0)])
+    assert value == "vec3[](vec3(0.1, 1.0, 2.5), vec3(0.0, 0.0, 0.0))"
+    src = shader_source.load("a.frag", {"T": value}, reader=reader(files))
+    assert src.text.splitlines()[1] == f"#define T {value}"
 
 
 def test_unknown_define_raises():
@@ -125,6 +133,7 @@ def test_gbuffer_compiles_for_every_define_set(programs, normals, depth, mask):
 
 def test_composite_compiles(programs):
     programs.get("fullscreen.vert", "composite.frag")
+    programs.get("fullscreen.vert", "composite.frag", composite.defines())
 
 
 def test_compile_error_names_the_file(ctx, tmp_path):

@@ -54,6 +54,15 @@ def _format_define(value) -> str:
     return str(value)
 
 
+def vec3_array(rows) -> str:
+    """GLSL text of a ``vec3[](…)`` constructor, for a define that carries a table of colours
+    (or any rows of three numbers); the size comes from the rows."""
+    items = ", ".join(
+        "vec3(" + ", ".join(_format_define(float(x)) for x in row) + ")" for row in rows
+    )
+    return f"vec3[]({items})"
+
+
 def load(
     entry: str,
     defines: dict | None = None,

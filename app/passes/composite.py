@@ -7,8 +7,10 @@ import numpy as np
 
 from app.derived import samples_per_band
 from app.gl.programs import ProgramCache
+from app.gl.shader_source import vec3_array
 from app.passes.targets import FullscreenPass
 
+# The view ids; composite.frag receives them as the defines VIEW_ENV, VIEW_RAW, … (defines()).
 VIEWS = {"env": 0, "raw": 1, "filtered": 2, "lit": 3, "lod": 4, "full": 5}
 VIEW_TITLES = {
     "env": "Environment only",
@@ -22,6 +24,33 @@ VIEW_TITLES = {
 SKY = (1.0, 0.98, 0.95)
 GROUND = (0.42, 0.40, 0.38)
 BACKGROUND = (0.60, 0.68, 0.78)
+# The shader-LOD view's colours, linear RGB: 0 samples is black, b bands take LOD_PALETTE[b − 1]
+# (as on the talk's Shader LOD slide); one per band up to params.MAX_BANDS. composite.frag
+# receives them as the define LOD_PALETTE; app/views.py's legend derives its swatches from them.
+LOD_PALETTE = (
+    (0.10, 0.30, 0.90),
+    (0.10, 0.75, 0.25),
+    (0.95, 0.85, 0.10),
+    (0.95, 0.35, 0.10),
+    (0.85, 0.10, 0.60),
+    (0.55, 0.20, 0.95),
+    (0.10, 0.85, 0.85),
+    (1.00, 1.00, 1.00),
+)
+
+
+def view_define(view: str) -> str:
+    """The GLSL name of a view id: "lod" → VIEW_LOD."""
+    return f"VIEW_{view.upper()}"
+
+
+def defines() -> dict:
+    """composite.frag's defines, from the tables above: the shader's in-file copies are only
+    defaults (tests/test_shader_facts.py fails if they drift from these)."""
+    return {
+        **{view_define(v): i for v, i in VIEWS.items()},
+        "LOD_PALETTE": vec3_array(LOD_PALETTE),
+    }
 
 
 class CompositePass:
@@ -59,7 +88,7 @@ class CompositePass:
         else:
             size, offset = (full_w - 2 * guard, full_h - 2 * guard), guard
         tex, fbo = self._target(size)
-        prog = self.programs.get("fullscreen.vert", "composite.frag")
+        prog = self.programs.get("fullscreen.vert", "composite.frag", defines())
         for unit, t in enumerate((ao_raw, ao_filtered, position, normal, spp)):
             t.use(unit)
         spb = samples_per_band(params["s"], params["max_bands"])
