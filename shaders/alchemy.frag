@@ -32,7 +32,7 @@ uniform float u_beta;             // β, bias as a fraction of the depth d, × d
 uniform float u_epsilon;          // ε, divide-by-zero guard, m², [0, 10¹²]
 uniform float u_r;                // r, world-space radius, m, (0, 10⁶]
 uniform bool u_radius_cutoff;     // H(r − ‖v‖): multiply each term by it, on/off
-uniform float u_proj_scale;       // px per m at unit distance: H / (2 tan(fovy/2)), > 0
+uniform float u_proj_scale;       // proj_scale, px per m at unit distance: H/(2 tan(fovy/2)), > 0
 uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px, ≥ 0
 uniform float u_r_full_px;        // r′_full: all B bands from here (LOD), px, ≥ 1
 uniform float u_r_max_px;         // r′_max: near-plane clamp of r′, px, ≥ 1

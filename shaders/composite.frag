@@ -33,8 +33,8 @@ const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
 #define LOD_PALETTE LOD_PALETTE_DEFAULT
 #endif
 
-uniform sampler2D t_ao_raw;        // A before the filter, [0, 1]
-uniform sampler2D t_ao_filtered;   // A after the bilateral filter, [0, 1]
+uniform sampler2D t_ao_raw;        // A_raw: A before the filter, [0, 1]
+uniform sampler2D t_ao_filtered;   // A: A after the bilateral filter, [0, 1]
 uniform sampler2D t_position;      // P: camera-space position, m; w = 0 for sky
 uniform sampler2D t_normal;        // n̂: camera-space unit normal, |n̂| = 1
 uniform sampler2D t_spp;           // spp: samples taken per pixel, [0, s]
@@ -47,7 +47,7 @@ uniform float u_albedo;            // ρ, albedo, [0, 1]
 uniform int u_spb;                 // s/B, samples per band, for the LOD palette, [1, 96]
 uniform vec3 u_sky;                // L_s, sky radiance (upper hemisphere), linear RGB, ≥ 0
 uniform vec3 u_ground;             // L_g, ground radiance (lower hemisphere), linear RGB, ≥ 0
-uniform vec3 u_background;         // colour of sky pixels in the lit views, linear RGB, [0, 1]
+uniform vec3 u_background;         // L_bg, sky pixels' colour in the lit views, linear RGB, [0, 1]
 
 out vec4 o_colour;
 

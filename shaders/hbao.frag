@@ -19,7 +19,7 @@ uniform sampler2D t_position;     // C, P: camera-space position, m; w = 1 geome
 uniform sampler2D t_normal;       // n̂: camera-space unit normal, |n̂| = 1
 uniform ivec2 u_size_px;          // W×H, target size incl. guard band, px, ≥ 1
 uniform vec4 u_proj_info;         // proj_info: projection terms (lib/depth.glsl), finite
-uniform float u_proj_scale;       // px per m at unit distance: H / (2 tan(fovy/2)), > 0
+uniform float u_proj_scale;       // proj_scale, px per m at unit distance: H/(2 tan(fovy/2)), > 0
 uniform float u_R;                // R, radius of influence, m, [10⁻⁶, 10⁶]
 uniform float u_inv_R2;           // 1/R², 1/m², > 0
 uniform float u_angle_bias_rad;   // θ_b, angle bias, rad, [0, 80°]
