@@ -60,6 +60,9 @@ class Param:
     log: bool = False  # slider on a log scale
     doc: str = ""
     lo_open: bool = False  # True: value must be > lo, not >=
+    # The preset section the entry is written in (app/presets.py: "ao", "lod", "gbuffer",
+    # "filter"); None = tool state, kept in workspaces and never in an engine's preset.
+    section: str | None = None
 
     def range_text(self) -> str:
         if self.type is bool:
@@ -140,6 +143,7 @@ TABLE: tuple[Param, ...] = (
         log=True,
         doc="World-space radius of the sampling disk. Larger captures more scales, costs more "
         "cache misses. Default from the scene: R_FRACTION × bounding-box diagonal.",
+        section="ao",
     ),
     Param(
         name="sigma",
@@ -152,6 +156,7 @@ TABLE: tuple[Param, ...] = (
         log=False,
         doc="Strength multiplier σ (= π·u). Higher = darker shadowing, lower = lighter. σ = 0 "
         "gives A = 1. A length: scene default 0.25·L (SIGMA_PER_R), L the scene's default r.",
+        section="ao",
     ),
     Param(
         name="k",
@@ -163,6 +168,7 @@ TABLE: tuple[Param, ...] = (
         hi=100.0,
         log=True,
         doc="Contrast exponent k. Higher = sharper obscurance transition, lower = blurrier.",
+        section="ao",
     ),
     # --- Alchemy AO, engine parameters (the talk's grey) ---------------------------------
     Param(
@@ -177,6 +183,7 @@ TABLE: tuple[Param, ...] = (
         log=True,
         doc="Bias β: the term is v·n̂ − β·d (d the depth). Too high = offset obscurance, too "
         "low = self-shadowing (16-bit depth round-off).",
+        section="ao",
     ),
     Param(
         name="epsilon",
@@ -189,6 +196,7 @@ TABLE: tuple[Param, ...] = (
         group="engine",
         log=True,
         doc="Added to v·v in the denominator. Scene default 1e-5·(L/1 m)².",
+        section="ao",
     ),
     Param(
         name="s",
@@ -203,6 +211,7 @@ TABLE: tuple[Param, ...] = (
         group="engine",
         doc="Samples per pixel at full LOD (s = samples per band × bands). Higher = less "
         "variance, lower = faster. Recompiles the shader.",
+        section="lod",
     ),
     Param(
         name="max_bands",
@@ -217,6 +226,7 @@ TABLE: tuple[Param, ...] = (
         group="engine",
         doc="Shader LOD: samples are grouped into bands; each pixel evaluates 1..B bands by "
         "its projected radius r′. Samples per band = ceil(s / B).",
+        section="lod",
     ),
     Param(
         name="lod",
@@ -229,6 +239,7 @@ TABLE: tuple[Param, ...] = (
         group="engine",
         doc="Choose the band count per pixel from r′ (off = every pixel takes all s samples, "
         "as on D3D9 which could not branch).",
+        section="lod",
     ),
     Param(
         name="r_min_px",
@@ -240,6 +251,7 @@ TABLE: tuple[Param, ...] = (
         hi=1024.0,
         group="engine",
         doc="Below this projected radius no samples are taken (A = 1), fading in over 1 px.",
+        section="lod",
     ),
     Param(
         name="r_full_px",
@@ -251,6 +263,7 @@ TABLE: tuple[Param, ...] = (
         hi=8192.0,
         group="engine",
         doc="Projected radius at which all B bands are evaluated: bands = ceil(B·r′/r′_full).",
+        section="lod",
     ),
     Param(
         name="r_max_px",
@@ -262,6 +275,7 @@ TABLE: tuple[Param, ...] = (
         hi=16384.0,
         group="engine",
         doc="r′ ← min(r′, r′_max): the talk's clamp very close to the near plane.",
+        section="lod",
     ),
     Param(
         name="radius_cutoff",
@@ -272,6 +286,7 @@ TABLE: tuple[Param, ...] = (
         type=bool,
         group="engine",
         doc="Multiply each sample by H(r − ‖v‖), the earlier form of the estimator.",
+        section="ao",
     ),
     Param(
         name="ao_scale",
@@ -287,6 +302,7 @@ TABLE: tuple[Param, ...] = (
         doc="1 = AO and filter at full resolution; 0.5 = on a half-size copy of the G-buffer "
         "(one texel per 2×2, nearest/farthest on a checkerboard), then a depth-aware upsample "
         "to full resolution: about 4× fewer AO and filter pixels. Only 1 and 0.5.",
+        section="lod",
     ),
     # --- G-buffer --------------------------------------------------------------------------
     Param(
@@ -301,6 +317,7 @@ TABLE: tuple[Param, ...] = (
         group="gbuffer",
         stage="gbuffer",
         doc="Face (geometric) normals avoid the banding that interpolated normals cause.",
+        section="gbuffer",
     ),
     Param(
         name="depth",
@@ -315,6 +332,7 @@ TABLE: tuple[Param, ...] = (
         stage="gbuffer",
         doc="What the AO reads its camera-space z from: z32f = linear z in float32; d32f / d24 "
         "/ d16 = z reconstructed from a 32-bit float / 24-bit / 16-bit depth buffer value.",
+        section="gbuffer",
     ),
     Param(
         name="guard_band",
@@ -328,6 +346,7 @@ TABLE: tuple[Param, ...] = (
         group="gbuffer",
         stage="gbuffer",
         doc="Extra pixels rendered per side and cropped for display; scaled with height.",
+        section="gbuffer",
     ),
     # --- Cross-bilateral reconstruction (§2) -----------------------------------------------
     Param(
@@ -343,6 +362,7 @@ TABLE: tuple[Param, ...] = (
         group="filter",
         stage="bilateral",
         doc="Taps per side: width 2R+1 (4, 5, 6 → 9, 11, 13 px). 0 turns the filter off.",
+        section="filter",
     ),
     Param(
         name="filter_step",
@@ -356,6 +376,7 @@ TABLE: tuple[Param, ...] = (
         group="filter",
         stage="bilateral",
         doc="Pixel distance between filter taps.",
+        section="filter",
     ),
     Param(
         name="edge_sharpness",
@@ -369,6 +390,7 @@ TABLE: tuple[Param, ...] = (
         stage="bilateral",
         doc="Depth weight max(0, 1 − E·100·|n̂_C·(P_t − C)|/d): at E = 1 a tap 1 % of the depth "
         "off the centre's tangent plane gets no weight.",
+        section="filter",
     ),
     Param(
         name="filter_normals",
@@ -380,6 +402,7 @@ TABLE: tuple[Param, ...] = (
         group="filter",
         stage="bilateral",
         doc="Also weight taps by max(0, 1 − E·(1 − n̂_t·n̂_C)).",
+        section="filter",
     ),
     # --- Composite -------------------------------------------------------------------------
     Param(

@@ -9,10 +9,11 @@ A preset (format ``alchemy-ao-preset``, version 2; docs/presets.md is the reader
      "ao": {"r": 0.5, "sigma": 0.5, "k": 1.0, ...}, "lod": {...}, "gbuffer": {...},
      "filter": {...}, "derived": {...}, "extensions": {...}}
 
-- Names, units, ranges and defaults come from :data:`app.params.TABLE`; this module only
-  decides the layout (:data:`SECTIONS`). The JSON Schema (:func:`schema`) and the field table
-  in docs/presets.md are generated from the same table; ``aostudio preset schema --write``
-  rewrites both and a test checks that the committed files match.
+- Names, units, ranges, defaults and the section each field sits in come from
+  :data:`app.params.TABLE` (``Param.section``); this module derives the layout
+  (:data:`SECTIONS`) from it. The JSON Schema and the field table in docs/presets.md are
+  generated from the same table by :mod:`app.preset_schema`; ``aostudio preset schema
+  --write`` rewrites both and a test checks that the committed files match.
 - ``scope``: ``"engine"`` files hold every field, resolved (what ``aostudio preset export``
   writes and what an engine reads); ``"profile"`` files hold any subset and are layered over
   the scene's r, σ, ε and the table's defaults (the shipped platform profiles).
@@ -27,7 +28,8 @@ A preset (format ``alchemy-ao-preset``, version 2; docs/presets.md is the reader
   ``force``, and keeps the previous file as ``NAME.bak``.
 
 Tool state (scene, camera, window, view) is not in a preset: it lives in a workspace file
-(``*.aoworkspace.json``: :class:`Workspace`, :func:`load_workspace`, :func:`save_workspace`).
+(``*.aoworkspace.json``, :mod:`app.workspace`), which embeds an engine preset read by this
+module. This module imports neither :mod:`app.workspace` nor :mod:`app.preset_schema`.
 """
 
 from __future__ import annotations
@@ -61,8 +63,6 @@ from app.params import (
 FORMAT = "alchemy-ao-preset"
 VERSION = 2
 TOOL = "alchemy-ao-studio"
-SCHEMA_PATH = PRESET_DIR / "schema" / f"ao-preset-{VERSION}.schema.json"
-SCHEMA_ID = f"urn:alchemy-ao-studio:ao-preset:{VERSION}"
 SCOPES = ("engine", "profile")
 BACKUP_SUFFIX = ".bak"
 
@@ -75,20 +75,25 @@ ALGORITHM = {
     "Obscurance Algorithm, HPG 2011",
 }
 
-# The file's layout: which table entry goes in which section, in this order. Every entry of
-# the stages that make the Alchemy AO image (ENGINE_STAGES) is in exactly one section; the rest
-# of the table (the view's albedo, the VO and HBAO comparison methods) is tool state, kept in
-# workspaces, never in the engine's file.
+# The file's layout, from the table's ``section`` of each entry: sections in the order of their
+# first entry, fields in table order. Every entry of the stages that make the Alchemy AO image
+# (ENGINE_STAGES) has a section; the rest of the table (section None: the view's albedo, the VO
+# and HBAO comparison methods) is tool state, kept in workspaces, never in the engine's file.
 ENGINE_STAGES = ("gbuffer", "alchemy", "bilateral", "upsample")
-SECTIONS: dict[str, tuple[str, ...]] = {
-    "ao": ("r", "sigma", "k", "beta", "epsilon", "radius_cutoff"),
-    "lod": ("s", "max_bands", "lod", "r_min_px", "r_full_px", "r_max_px", "ao_scale"),
-    "gbuffer": ("normals", "depth", "guard_band"),
-    "filter": ("filter_radius", "filter_step", "edge_sharpness", "filter_normals"),
-}
+
+
+def _layout() -> dict[str, tuple[str, ...]]:
+    out: dict[str, list[str]] = {}
+    for p in TABLE:
+        if p.section is not None:
+            out.setdefault(p.section, []).append(p.name)
+    return {sec: tuple(names) for sec, names in out.items()}
+
+
+SECTIONS: dict[str, tuple[str, ...]] = _layout()
 SECTION_OF = {name: sec for sec, names in SECTIONS.items() for name in names}
 EXPORTED = tuple(SECTION_OF)
-TOOL_STATE = tuple(p.name for p in TABLE if p.name not in SECTION_OF)
+TOOL_STATE = tuple(p.name for p in TABLE if p.section is None)
 # The scene-scaled entries (r, σ, ε): a profile leaves them to the scene unless it sets them.
 SCENE_SCALED = tuple(n for n in scene_defaults(1.0) if n in SECTION_OF)
 TEXT_FIELDS = ("name", "source", "comment")
@@ -104,6 +109,9 @@ TOP_ORDER = (
     "extensions",
 )
 REQUIRED_TOP = ("format", "version", "scope", "algorithm")
+# The JSON type of a field of each table type: what the loader requires of its value (no "1.5"
+# strings for numbers, :func:`field_value`) and what the schema states (app/preset_schema.py).
+JSON_TYPES = {bool: "boolean", str: "string", int: "integer", float: "number"}
 
 
 class PresetError(ValueError):
@@ -463,21 +471,27 @@ def _only(obj: Mapping, allowed, path: str, where: str) -> None:
         )
 
 
+def json_type_ok(json_type: str, value: Any) -> bool:
+    """JSON Schema's ``type`` keyword for a decoded value: "integer" is a number with no
+    fraction (1.0 too), and true/false is no number."""
+    if json_type == "boolean":
+        return isinstance(value, bool)
+    if json_type == "string":
+        return isinstance(value, str)
+    if isinstance(value, bool):
+        return False
+    if json_type == "integer":
+        return isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+    if json_type == "number":
+        return isinstance(value, int | float)
+    raise ValueError(f"json_type_ok: unsupported type {json_type!r}")
+
+
 def field_value(param: Param, value: Any, path: str, where: str) -> Any:
-    """One JSON value for a table entry: the JSON type must match exactly (no "1.5" strings
-    for numbers), then the table's range check."""
-    t = param.type
-    if t is bool:
-        ok = isinstance(value, bool)
-    elif t is str:
-        ok = isinstance(value, str)
-    elif isinstance(value, bool):
-        ok = False
-    elif t is int:
-        ok = isinstance(value, int) or (isinstance(value, float) and value.is_integer())
-    else:
-        ok = isinstance(value, int | float)
-    if not ok:
+    """One JSON value for a table entry: the JSON type the schema states for it
+    (:data:`JSON_TYPES`: no "1.5" strings for numbers), then the table's range check
+    (:meth:`app.params.Param.coerce`, the one that ``--set`` uses too)."""
+    if not json_type_ok(JSON_TYPES[param.type], value):
         raise PresetError(
             f"{where}: {path} = {_show(value)}: must be {param.range_text()}, not "
             f"{_json_type(value)}"
@@ -779,391 +793,6 @@ def save(doc: Mapping[str, Any] | Preset | Params, path: str | Path, force: bool
     return save_bytes(text.encode("utf-8"), path, FORMAT, force)
 
 
-# -- JSON Schema and the reader's field table, both generated from the table -----------------
-def field_schema(p: Param) -> dict[str, Any]:
-    s: dict[str, Any] = {"title": f"{p.symbol}: {p.label}", "description": p.doc}
-    if p.type is bool:
-        s["type"] = "boolean"
-    elif p.type is str:
-        s["type"] = "string"
-        s["enum"] = list(p.choices)
-    elif p.choices:
-        s["type"] = "integer" if p.type is int else "number"
-        s["enum"] = [_num(c, p.type) for c in p.choices]
-    else:
-        s["type"] = "integer" if p.type is int else "number"
-        if p.step:
-            s["multipleOf"] = p.step
-        if p.lo is not None:
-            s["exclusiveMinimum" if p.lo_open else "minimum"] = _num(p.lo, p.type)
-        if p.hi is not None:
-            s["maximum"] = _num(p.hi, p.type)
-    s["default"] = p.default
-    s["x-symbol"] = p.symbol
-    s["x-unit"] = p.unit
-    s["x-group"] = p.group
-    s["x-shader"] = "define" if p.kind == "define" else "uniform"
-    if p.name in SCENE_SCALED:
-        s["x-scene-scaled"] = True
-    return s
-
-
-def _num(x: float, t: type) -> int | float:
-    return int(x) if t is int or float(x).is_integer() else float(x)
-
-
-def schema() -> dict[str, Any]:
-    """The JSON Schema (draft 2020-12) of format version :data:`VERSION`.
-
-    It checks types, ranges and required fields. Two rules it cannot state are checked by the
-    loader and documented: max_bands ≤ s, and derived values equal to what they derive from."""
-    text = {"type": "string"}
-    sections = {}
-    for sec, names in SECTIONS.items():
-        sections[sec] = {
-            "type": "object",
-            "additionalProperties": False,
-            "properties": {n: field_schema(BY_NAME[n]) for n in names},
-        }
-    derived = {
-        "type": "object",
-        "description": "Computed by the tool from the fields named in each entry; a reader may "
-        "use them instead of recomputing.",
-        "additionalProperties": False,
-        "properties": {
-            d.name: {**d.schema, "description": d.doc, "x-from": list(d.inputs)} for d in DERIVED
-        },
-    }
-    engine_then: dict[str, Any] = {
-        "required": [*SECTIONS, "derived"],
-        "properties": {sec: {"required": list(names)} for sec, names in SECTIONS.items()},
-    }
-    engine_then["properties"]["derived"] = {"required": [d.name for d in DERIVED]}
-    return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "$id": SCHEMA_ID,
-        "title": f"Alchemy AO preset, format version {VERSION}",
-        "description": "Parameters of the Alchemy screen-space ambient obscurance estimator "
-        "(McGuire et al., HPG 2011) for a game engine. Spec: docs/presets.md. Generated from "
-        "app/params.py by `aostudio preset schema --write`; do not edit by hand.",
-        "type": "object",
-        "additionalProperties": False,
-        "required": list(REQUIRED_TOP),
-        "properties": {
-            "format": {"const": FORMAT},
-            "version": {"const": VERSION},
-            "scope": {
-                "enum": list(SCOPES),
-                "description": "engine: every field present and resolved; profile: any subset, "
-                "layered over the scene's r, sigma, epsilon and the defaults.",
-            },
-            "name": text,
-            "source": {**text, "description": "Where the numbers come from."},
-            "comment": text,
-            "generator": {
-                "type": "object",
-                "additionalProperties": False,
-                "required": ["tool", "version"],
-                "properties": {"tool": text, "version": text},
-                "description": "Written by the tool; marks a file it may overwrite.",
-            },
-            "algorithm": {
-                "type": "object",
-                "additionalProperties": False,
-                "required": ["name", "version"],
-                "properties": {
-                    "name": {"const": ALGORITHM["name"]},
-                    "version": {"const": ALGORITHM["version"]},
-                    "paper": text,
-                },
-            },
-            **sections,
-            "derived": derived,
-            "extensions": {
-                "type": "object",
-                "description": "Free engine-specific data, kept on re-export, never read by "
-                "the tool. Use namespaced keys (com.example.thing).",
-            },
-        },
-        "allOf": [{"if": {"properties": {"scope": {"const": "engine"}}}, "then": engine_then}],
-    }
-
-
-def schema_text() -> str:
-    return json.dumps(schema(), indent=2, ensure_ascii=False) + "\n"
-
-
-def _range(p: Param) -> str:
-    if p.type is bool:
-        return "true, false"
-    if p.type is str:
-        return ", ".join(f"`{c}`" for c in p.choices)
-    lo = "−∞" if p.lo is None else f"{p.lo:g}"
-    hi = "∞" if p.hi is None else f"{p.hi:g}"
-    kind = "integer " if p.type is int else ""
-    return f"{kind}{'(' if p.lo_open else '['}{lo}, {hi}]"
-
-
-def _default(p: Param) -> str:
-    d = json.dumps(p.default)
-    if p.name in SCENE_SCALED:
-        d += " (scene-scaled)"
-    return f"`{d}`"
-
-
-def field_table_markdown() -> str:
-    """The reader's field table (docs/presets.md), from the parameter table."""
-    esc = str.maketrans({"|": "\\|"})
-    rows = [
-        "| JSON path | Symbol | Meaning | Unit | Range | Default | Set by | Shader |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for sec, names in SECTIONS.items():
-        for n in names:
-            p = BY_NAME[n]
-            shader = "define (recompile)" if p.kind == "define" else "uniform"
-            rows.append(
-                f"| `{sec}.{n}` | {p.symbol} | **{p.label}.** {p.doc.translate(esc)} | "
-                f"{p.unit or '—'} | {_range(p)} | {_default(p)} | {p.group} | {shader} |"
-            )
-    rows += ["", "| JSON path | Meaning | From |", "|---|---|---|"]
-    for d in DERIVED:
-        src = ", ".join(f"`{SECTION_OF[n]}.{n}`" for n in d.inputs)
-        rows.append(f"| `derived.{d.name}` | {d.doc.translate(esc)} | {src} |")
-    return "\n".join(rows) + "\n"
-
-
 def shipped_presets() -> list[Path]:
     """The platform profiles in presets/ (not the schema folder, not backups)."""
     return sorted(PRESET_DIR.glob("*.json"))
-
-
-def shipped_table_markdown(paths: list[Path] | None = None) -> str:
-    """The doc's table of shipped presets, read from the files themselves."""
-    rows = [
-        "| File | Name | Samples/band × bands = s | LOD | Filter width (R) | Notes |",
-        "|---|---|---|---|---|---|",
-    ]
-    for path in shipped_presets() if paths is None else paths:
-        p = load(path)
-        v = {**Params(p.values)}
-        d = derived_values(v)
-        rows.append(
-            f"| [`{path.name}`](../presets/{path.name}) | {p.name} | "
-            f"{d['samples_per_band']} × {v['max_bands']} = {v['s']} | "
-            f"{'on' if v['lod'] else 'off'} | {d['filter_width']} ({v['filter_radius']}) | "
-            f"{p.comment} |"
-        )
-    return "\n".join(rows) + "\n"
-
-
-def _marker(tag: str, end: bool = False) -> str:
-    if end:
-        return f"<!-- {tag}:end -->"
-    return f"<!-- {tag}:begin (generated by `aostudio preset schema --write`) -->"
-
-
-def replace_block(text: str, tag: str, body: str) -> str:
-    """``text`` with the part between the ``tag`` markers replaced by ``body``."""
-    begin, end = _marker(tag), _marker(tag, end=True)
-    head, sep, rest = text.partition(begin)
-    _, sep2, tail = rest.partition(end)
-    if not sep or not sep2:
-        raise PresetError(f"the markers {begin!r} … {end!r} are missing")
-    return f"{head}{begin}\n{body}{end}{tail}"
-
-
-def doc_with_tables(doc_text: str) -> str:
-    """docs/presets.md with its generated tables (fields, shipped presets) brought up to date."""
-    doc_text = replace_block(doc_text, "fields", field_table_markdown())
-    return replace_block(doc_text, "presets", shipped_table_markdown())
-
-
-# -- workspaces: tool state, never read by an engine ------------------------------------------
-WORKSPACE_FORMAT = "alchemy-ao-workspace"
-WORKSPACE_VERSION = 1
-WORKSPACE_SUFFIX = ".aoworkspace.json"
-_WS_TOP = (
-    "format",
-    "version",
-    "generator",
-    "scene",
-    "size",
-    "camera",
-    "preset_file",
-    "preset",
-    "tool_params",
-    "gui",
-)
-_CAMERA_KEYS = ("position", "target", "up", "fov_y", "near", "far", "name")
-
-
-@dataclass(frozen=True)
-class Workspace:
-    """What the tool needs to reopen a session; an engine never reads it.
-
-    ``params`` holds every table entry: the exported ones go into the embedded engine preset
-    (``preset``, with ``name``/``source``/``comment``), the rest (albedo, the VO and HBAO
-    settings) into ``tool_params``. ``gui`` is free JSON for the GUI (view mode, layout,
-    window). Paths are stored relative to the workspace file's folder."""
-
-    params: Params
-    scene: Path | None = None
-    camera: Any = None  # app.camera.Camera | None
-    size: tuple[int, int] = (1280, 720)
-    preset_file: Path | None = None  # the preset this session reads from / exports to
-    name: str = ""
-    source: str = ""
-    comment: str = ""
-    gui: dict[str, Any] = field(default_factory=dict)
-
-
-def _rel(path: Path | None, base: Path) -> str | None:
-    if path is None:
-        return None
-    try:
-        return os.path.relpath(Path(path).resolve(), base.resolve())
-    except ValueError:  # another drive (Windows)
-        return str(Path(path).resolve())
-
-
-def camera_json(camera) -> dict[str, Any]:
-    """A Camera as JSON (``far`` = null for an infinite far plane)."""
-    return {
-        "position": [float(x) for x in camera.position],
-        "target": [float(x) for x in camera.target],
-        "up": [float(x) for x in camera.up],
-        "fov_y": float(camera.fov_y),
-        "near": float(camera.near),
-        "far": None if math.isinf(camera.far) else float(camera.far),
-        "name": camera.name,
-    }
-
-
-def workspace_document(ws: Workspace, path: str | Path) -> dict[str, Any]:
-    base = Path(path).parent
-    return {
-        "format": WORKSPACE_FORMAT,
-        "version": WORKSPACE_VERSION,
-        "generator": generator(),
-        "scene": _rel(ws.scene, base),
-        "size": [int(ws.size[0]), int(ws.size[1])],
-        "camera": None if ws.camera is None else camera_json(ws.camera),
-        "preset_file": _rel(ws.preset_file, base),
-        "preset": document(ws.params, "engine", name=ws.name, source=ws.source, comment=ws.comment),
-        "tool_params": {n: ws.params[n] for n in TOOL_STATE},
-        "gui": dict(ws.gui),
-    }
-
-
-def save_workspace(ws: Workspace, path: str | Path, force: bool = False) -> Saved:
-    """Save like :func:`save` (temporary file, fsync, rename, backup, --force rule)."""
-    path = Path(path)
-    try:
-        data = (format_json(workspace_document(ws, path)) + "\n").encode("utf-8")
-    except (ValueError, TypeError, RecursionError, UnicodeEncodeError) as exc:
-        raise PresetError(f"{path}: cannot write this workspace as JSON: {exc}") from None
-    parse_workspace(data, path)  # never write what we cannot read back
-    return save_bytes(data, path, WORKSPACE_FORMAT, force)
-
-
-def load_workspace(path: str | Path) -> Workspace:
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise PresetError(f"{path}: cannot read the workspace ({exc.strerror})") from None
-    return parse_workspace(data, path)
-
-
-def _vec3(value: Any, path: str, where: str) -> tuple[float, float, float]:
-    ok = (
-        isinstance(value, list)
-        and len(value) == 3
-        and all(isinstance(x, int | float) and not isinstance(x, bool) for x in value)
-    )
-    if not ok:
-        raise PresetError(f"{where}: {path} = {_show(value)}: must be an array of 3 numbers")
-    return (float(value[0]), float(value[1]), float(value[2]))
-
-
-def _number(value: Any, path: str, where: str, lo: float, hi: float, open_lo=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise PresetError(f"{where}: {path} = {_show(value)}: must be a number")
-    if value < lo or (open_lo and value == lo) or value > hi:
-        left = "(" if open_lo else "["
-        raise PresetError(f"{where}: {path} = {_show(value)}: must be in {left}{lo:g}, {hi:g}]")
-    return float(value)
-
-
-def _camera(c: Any, where: str):
-    from app.camera import Camera
-
-    c = _object(c, "camera", where)
-    _only(c, _CAMERA_KEYS, "camera", where)
-    for key in ("position", "target"):
-        if key not in c:
-            raise PresetError(f'{where}: camera has no "{key}"')
-    far = c.get("far", 500.0)
-    near = _number(c.get("near", 0.05), "camera.near", where, 0.0, 1e9, open_lo=True)
-    return Camera(
-        _vec3(c["position"], "camera.position", where),
-        _vec3(c["target"], "camera.target", where),
-        fov_y=_number(c.get("fov_y", 45.0), "camera.fov_y", where, 0.01, 179.0),
-        near=near,
-        far=math.inf if far is None else _number(far, "camera.far", where, near, 1e12, True),
-        up=_vec3(c.get("up", [0.0, 1.0, 0.0]), "camera.up", where),
-        name=_text(c.get("name", ""), "camera.name", where),
-    )
-
-
-def parse_workspace(data: bytes | str, path: str | Path) -> Workspace:
-    """A workspace from its bytes; ``path`` names it and anchors its relative paths."""
-    path = Path(path)
-    where = str(path)
-    doc = _object(decode_json(data, where), "(top level)", where, "workspace fields")
-    if doc.get("format") != WORKSPACE_FORMAT:
-        raise PresetError(
-            f'{where}: format = {_show(doc.get("format"))}: expected "{WORKSPACE_FORMAT}"'
-        )
-    version = doc.get("version")
-    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
-        raise PresetError(f"{where}: version = {_show(version)}: must be a positive integer")
-    if version > WORKSPACE_VERSION:
-        raise PresetError(
-            f"{where}: workspace version {version} is newer than this tool reads "
-            f"({WORKSPACE_VERSION}); update Alchemy AO Studio"
-        )
-    _only(doc, _WS_TOP, "", where)
-    if "preset" not in doc:
-        raise PresetError(f'{where}: no "preset" field (the preset being tuned)')
-    preset = from_document(_object(doc["preset"], "preset", where), f"{where}: preset")
-    tool = _object(doc.get("tool_params", {}), "tool_params", where, "NAME: value")
-    _only(tool, TOOL_STATE, "tool_params", where)
-    values = dict(preset.values)
-    for name, value in tool.items():
-        values[name] = field_value(BY_NAME[name], value, f"tool_params.{name}", where)
-    size = doc.get("size", [1280, 720])
-    ok = (
-        isinstance(size, list)
-        and len(size) == 2
-        and all(isinstance(x, int) and not isinstance(x, bool) and 1 <= x <= 16384 for x in size)
-    )
-    if not ok:
-        raise PresetError(f"{where}: size = {_show(size)}: must be [width, height] in 1..16384")
-
-    def file_field(key: str) -> Path | None:
-        value = doc.get(key)
-        return None if value is None else path.parent / _text(value, key, where)
-
-    return Workspace(
-        params=Params(values),
-        scene=file_field("scene"),
-        camera=None if doc.get("camera") is None else _camera(doc["camera"], where),
-        size=(size[0], size[1]),
-        preset_file=file_field("preset_file"),
-        name=preset.name,
-        source=preset.source,
-        comment=preset.comment,
-        gui=dict(_check_json(_object(doc.get("gui", {}), "gui", where), "gui", where)),
-    )

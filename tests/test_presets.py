@@ -21,7 +21,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app import DEFAULT_SCENE, PRESET_DIR, ROOT, cli, frontend
+from app import preset_schema as S
 from app import presets as P
+from app import workspace as W
 from app.camera import Camera, proj_scale
 from app.commands import preset as preset_cmd
 from app.params import BY_NAME, TABLE, Params, guard_band_px, px_scale, scene_defaults
@@ -228,7 +230,7 @@ schema_errors = _reader["validate"]
 
 
 def committed_schema() -> dict:
-    return json.loads(P.SCHEMA_PATH.read_text(encoding="utf-8"))
+    return json.loads(S.SCHEMA_PATH.read_text(encoding="utf-8"))
 
 
 def plain(d: dict) -> dict:
@@ -568,7 +570,7 @@ def test_save_refuses_a_file_the_tool_did_not_write_unless_forced_and_keeps_a_ba
     assert P.save(engine_doc(k=2.0), path).backup is None  # unchanged: nothing to back up
     assert sorted(files_in(tmp_path)) == ["level.json", "level.json.bak"]
     ws = tmp_path / "a.aoworkspace.json"
-    P.save_workspace(P.Workspace(Params(SCENE)), ws)
+    W.save_workspace(W.Workspace(Params(SCENE)), ws)
     with pytest.raises(P.OverwriteRefused):  # ours, but not a preset
         P.save(engine_doc(), ws)
 
@@ -644,7 +646,7 @@ def test_independent_reader_reconstructs_the_shader_uniforms(tmp_path, name):
     P.save(params, path)
     w, h, fov = 160, 90, 52.5  # g = 20·90/720 = 2.5 px: the round-half-even case
     res = subprocess.run(
-        [sys.executable, "-I", "-c", READER, str(path), str(P.SCHEMA_PATH), str(w), str(h), "52.5"],
+        [sys.executable, "-I", "-c", READER, str(path), str(S.SCHEMA_PATH), str(w), str(h), "52.5"],
         capture_output=True,
         text=True,
         cwd="/",
@@ -659,7 +661,7 @@ def test_independent_reader_refuses_what_the_schema_refuses(tmp_path):
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(doc), encoding="utf-8")
     res = subprocess.run(
-        [sys.executable, "-I", "-c", READER, str(path), str(P.SCHEMA_PATH), "16", "9", "45"],
+        [sys.executable, "-I", "-c", READER, str(path), str(S.SCHEMA_PATH), "16", "9", "45"],
         capture_output=True,
         text=True,
     )
@@ -711,7 +713,7 @@ def test_diff_lists_changed_fields_with_symbols_and_units(capsys):
 def test_workspace_round_trip_keeps_camera_tool_params_and_gui(tmp_path):
     params = Params({**SCENE, "k": 2.0, "albedo": 0.5, "vo_R": 0.7})
     cam = Camera((9.0, 5.0, 9.0), (0.0, 1.0, 0.0), fov_y=40.0, near=0.1, far=math.inf)
-    ws = P.Workspace(
+    ws = W.Workspace(
         params,
         scene=DEFAULT_SCENE,
         camera=cam,
@@ -720,23 +722,23 @@ def test_workspace_round_trip_keeps_camera_tool_params_and_gui(tmp_path):
         name="tuning",
         gui={"view": "filtered", "layout": [1, 2]},
     )
-    path = tmp_path / ("session" + P.WORKSPACE_SUFFIX)
-    P.save_workspace(ws, path)
+    path = tmp_path / ("session" + W.WORKSPACE_SUFFIX)
+    W.save_workspace(ws, path)
     doc = json.loads(path.read_text(encoding="utf-8"))
     assert doc["camera"]["far"] is None and doc["tool_params"]["albedo"] == 0.5
     assert doc["preset"]["scope"] == "engine" and "albedo" not in json.dumps(doc["preset"])
-    back = P.load_workspace(path)
+    back = W.load_workspace(path)
     assert back.params == params and back.camera == cam and back.size == (640, 360)
     assert back.scene.resolve() == DEFAULT_SCENE and back.gui == ws.gui and back.name == "tuning"
     assert back.preset_file.resolve() == PRESET_DIR / "default.json"
     doc["camera"]["fov_y"] = 0
     path.write_text(json.dumps(doc), encoding="utf-8")
     with pytest.raises(P.PresetError, match=r"camera\.fov_y = 0: must be in \[0\.01, 179\]"):
-        P.load_workspace(path)
+        W.load_workspace(path)
     doc["camera"]["fov_y"], doc["version"] = 45, 2
     path.write_text(json.dumps(doc), encoding="utf-8")
     with pytest.raises(P.PresetError, match="workspace version 2 is newer"):
-        P.load_workspace(path)
+        W.load_workspace(path)
 
 
 # -- round trip through render: bit-identical AO ----------------------------------------------
@@ -752,8 +754,10 @@ def test_every_shipped_preset_renders_and_round_trips_bit_identical(make_pipelin
     pipe = None
     for name in SHIPPED:
         params = P.load(PRESET_DIR / name).params(scene_defaults(gear.diagonal))
-        # Awkward floats: a lossy number format would change the AO.
-        params = params.replace(r=params.r * (1 + 1e-9), sigma=params.sigma / 3)
+        # Awkward floats: a lossy number format would change the AO. σ = r/3 explicitly (the
+        # presets leave σ to the scene): dark enough for the obscurance check below whatever
+        # the shipped SIGMA_PER_R.
+        params = params.replace(r=params.r * (1 + 1e-9), sigma=params.r / 3)
         path = tmp_path / name
         P.save(P.document(params, "engine"), path)
         loaded = P.load(path).params()

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from app import ROOT
+from app import preset_schema as S
 from app import presets as P
 from app.params import (
     BY_NAME,
@@ -89,7 +90,7 @@ def register(subparsers) -> None:
     g.add_argument(
         "--write",
         action="store_true",
-        help=f"rewrite {P.SCHEMA_PATH.relative_to(ROOT)} and the field table in "
+        help=f"rewrite {S.SCHEMA_PATH.relative_to(ROOT)} and the field table in "
         f"{DOC_PATH.relative_to(ROOT)}",
     )
     g.add_argument("--check", action="store_true", help="exit 1 if either is out of date")
@@ -282,15 +283,15 @@ def example_document() -> dict:
 
 def generated_files() -> dict[Path, str]:
     """What ``preset schema --write`` writes: the schema file and docs/presets.md."""
-    doc = P.doc_with_tables(DOC_PATH.read_text(encoding="utf-8"))
+    doc = S.doc_with_tables(DOC_PATH.read_text(encoding="utf-8"))
     example = "```json\n" + P.dumps(example_document()) + "```\n"
-    doc = P.replace_block(doc, "example", example)
-    return {P.SCHEMA_PATH: P.schema_text(), DOC_PATH: doc}
+    doc = S.replace_block(doc, "example", example)
+    return {S.SCHEMA_PATH: S.schema_text(), DOC_PATH: doc}
 
 
 def cmd_schema(args) -> int:
     if not (args.write or args.check):
-        sys.stdout.write(P.schema_text())
+        sys.stdout.write(S.schema_text())
         return 0
     stale = []
     for path, text in generated_files().items():

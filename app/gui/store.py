@@ -1,4 +1,5 @@
-"""The GUI's one adapter to :mod:`app.presets`: load, save, export for the engine, workspace.
+"""The GUI's one adapter to :mod:`app.presets` and :mod:`app.workspace`: load, save, export for
+the engine, workspace.
 
 Everything the GUI does with files goes through these few functions, so a change in the
 preset module's API is adapted here only. Errors come out as :class:`StoreError` (the preset
@@ -20,11 +21,11 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from app import DEFAULT_SCENE, PRESET_DIR, presets
+from app import DEFAULT_SCENE, PRESET_DIR, presets, workspace
 from app.params import ParamError, Params
 from app.scene import sample_scenes
 
-WORKSPACE_SUFFIX = presets.WORKSPACE_SUFFIX
+WORKSPACE_SUFFIX = workspace.WORKSPACE_SUFFIX
 TOOL_STATE = presets.TOOL_STATE  # parameters that never go into a preset
 
 
@@ -99,7 +100,7 @@ def save_workspace(
     gui: dict[str, Any],
     force: bool = False,
 ) -> Path:
-    ws = presets.Workspace(
+    ws = workspace.Workspace(
         params=params,
         scene=scene,
         camera=camera,
@@ -108,18 +109,18 @@ def save_workspace(
         gui=gui,
     )
     try:
-        return presets.save_workspace(ws, path, force=force).path
+        return workspace.save_workspace(ws, path, force=force).path
     except presets.OverwriteRefused as exc:
         raise NotOurs(str(exc), Path(path)) from None
     except (presets.PresetError, ParamError) as exc:
         raise StoreError(str(exc)) from None
 
 
-def load_workspace(path: str | Path) -> presets.Workspace:
+def load_workspace(path: str | Path) -> workspace.Workspace:
     """``.params`` (every parameter), ``.scene``, ``.camera`` (or None), ``.size``,
     ``.preset_file`` and ``.gui`` (the view layout)."""
     try:
-        return presets.load_workspace(path)
+        return workspace.load_workspace(path)
     except (presets.PresetError, ParamError) as exc:
         raise StoreError(str(exc)) from None
 
