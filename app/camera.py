@@ -3,6 +3,10 @@
 Conventions (algorithms.md §0): camera space is right-handed, the camera looks down −z, +y is
 up; a visible point has z_C < 0 and distance d = −z_C. Matrices are numpy (4, 4) float64 in
 row-major maths convention (``p_clip = P @ V @ p_world``); transpose when uploading to GLSL.
+
+The look-at and projection matrices are pyrr's (``pyrr.matrix44``), transposed: pyrr writes
+them for row vectors (``p @ M``), the transpose of the column-vector matrices used here.
+tests/test_camera.py pins both against the analytic OpenGL matrices.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from pyrr import matrix44
 
 UP = np.array([0.0, 1.0, 0.0])
 
@@ -37,8 +42,11 @@ class Camera:
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = UP) -> np.ndarray:
+    """World → camera (4, 4) for an eye looking at ``target``: rows s, u, −f (side, up,
+    forward) and the translation −R·eye (``gluLookAt``)."""
     eye = np.asarray(eye, dtype=np.float64)
-    f = np.asarray(target, dtype=np.float64) - eye
+    target = np.asarray(target, dtype=np.float64)
+    f = target - eye
     n = np.linalg.norm(f)
     if not np.isfinite(n) or n == 0.0:
         raise ValueError("camera: look-at target coincides with the eye position")
@@ -47,13 +55,7 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = UP) -> np.ndar
     if abs(float(np.dot(f, up / np.linalg.norm(up)))) > 0.999999:
         # Looking straight up or down: any perpendicular up vector will do.
         up = np.array([0.0, 0.0, -1.0]) if f[1] < 0 else np.array([0.0, 0.0, 1.0])
-    s = np.cross(f, up)
-    s /= np.linalg.norm(s)
-    u = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
+    return matrix44.create_look_at(eye, target, up, dtype=np.float64).T
 
 
 def perspective(
@@ -61,17 +63,18 @@ def perspective(
 ) -> np.ndarray:
     """OpenGL projection (4, 4). ``widen`` = (sx, sy) ≥ 1 enlarges the frustum's half-extents
     by those factors, used for the guard band so the inner pixels keep their exact rays."""
-    t = math.tan(math.radians(fov_y_deg) / 2.0)
-    m = np.zeros((4, 4))
-    m[0, 0] = 1.0 / (t * aspect * widen[0])
-    m[1, 1] = 1.0 / (t * widen[1])
-    m[3, 2] = -1.0
+    top = near * math.tan(math.radians(fov_y_deg) / 2.0)
+    right = top * aspect * widen[0]
+    top *= widen[1]
+    # pyrr has no infinite far plane (its -(f+n)/(f-n) is nan at f = inf): build the matrix
+    # with any finite far plane and put in the limit f → inf of the depth row ourselves.
+    finite_far = 2.0 * near if math.isinf(far) else far
+    m = matrix44.create_perspective_projection_from_bounds(
+        -right, right, -top, top, near, finite_far, dtype=np.float64
+    ).T
     if math.isinf(far):
         m[2, 2] = -1.0
         m[2, 3] = -2.0 * near
-    else:
-        m[2, 2] = -(far + near) / (far - near)
-        m[2, 3] = -2.0 * far * near / (far - near)
     return m
 
 
