@@ -43,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 from app import DEFAULT_SCENE, SAMPLE_SCENE_DIR  # noqa: E402
 from app.algorithms import ALGOS, REGISTRY  # noqa: E402
-from app.analysis import metrics, sweep  # noqa: E402
+from app.analysis import metrics, plot, sweep  # noqa: E402
 from app.analysis.bench import time_passes  # noqa: E402
 from app.gl.context import create_context, is_software, renderer_name  # noqa: E402
 from app.params import Params, scene_defaults  # noqa: E402
@@ -182,7 +182,7 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
         sweep.mark_fronts(pts, "calibrated_rmse")
         plots.mkdir(parents=True, exist_ok=True)
         png = plots / f"pareto_{scene.name}_{size[0]}x{size[1]}.png"
-        sweep.plot_pareto(
+        plot.plot_pareto(
             pts,
             png,
             metric="calibrated_rmse",

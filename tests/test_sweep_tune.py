@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from app import DEFAULT_SCENE, presets
-from app.analysis import reference, sweep, tune
+from app.analysis import plot, reference, sweep, tune
 from app.analysis.metrics import rmse
 from app.cli import main
 from app.params import ParamError, Params, scene_defaults
@@ -158,9 +158,9 @@ def test_sweep_writes_points_plot_and_front_and_reuses_the_reference(
     img = np.asarray(Image.open(out / "pareto.png").convert("RGB"))
     assert img.shape == (600, 960, 3)
     for algo in ("alchemy", "hbao"):
-        colour = np.array(sweep.COLOURS[algo])
+        colour = np.array(plot.COLOURS[algo])
         assert (np.abs(img.astype(int) - colour).sum(-1) == 0).sum() > 50, algo
-    assert (np.abs(img.astype(int) - np.array(sweep.COLOURS["vo"])).sum(-1) == 0).sum() < 50
+    assert (np.abs(img.astype(int) - np.array(plot.COLOURS["vo"])).sum(-1) == 0).sum() < 50
 
     # One point checked independently: render its setting and score it against the cache.
     first = pts[0]

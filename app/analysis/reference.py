@@ -72,6 +72,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 __all__ = [
     "FALLOFFS",
@@ -606,46 +607,6 @@ def _key(scene, position, normal, view, proj, ref: Reference, rays: int) -> str:
     return h.hexdigest()
 
 
-class _Bar:
-    """A one-line text progress bar on stderr."""
-
-    def __init__(self, total: int, label: str, enabled: bool, stream=None):
-        self.total, self.label, self.enabled = max(1, total), label, enabled
-        self.stream = stream or sys.stderr
-        self.done = 0
-        self.t0 = time.perf_counter()
-        self._last = -1.0
-        if enabled:
-            self._draw()
-
-    def __call__(self, n: int) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if self.enabled and (now - self._last > 0.1 or self.done >= self.total):
-            self._last = now
-            self._draw()
-
-    def _draw(self) -> None:
-        frac = min(1.0, self.done / self.total)
-        width = 30
-        full = int(round(frac * width))
-        dt = time.perf_counter() - self.t0
-        rate = self.done / dt / 1e6 if dt > 0 else 0.0
-        eta = (self.total - self.done) / (self.done / dt) if self.done and dt > 0 else math.nan
-        eta_text = f"eta {eta:4.0f} s" if math.isfinite(eta) else "eta    ? s"
-        self.stream.write(
-            f"\r{self.label} [{'#' * full}{'-' * (width - full)}] {100 * frac:3.0f}% "
-            f"{self.done / 1e6:6.1f}/{self.total / 1e6:.1f} Mrays {rate:5.1f} Mrays/s {eta_text}"
-        )
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self._draw()
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def compute(
     scene,
     position: np.ndarray,
@@ -703,13 +664,18 @@ def compute(
                     f"{path}: unreadable reference cache ({e}); recomputing", stacklevel=2
                 )
             ref = make(ref.tracer)  # a fresh accumulator; keep the built BVH
-    if progress is None:
-        progress = sys.stderr.isatty()
-    label = f"reference {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays"
-    bar = _Bar(ref.pixels * int(rays), label, bool(progress))
+    bar = tqdm(
+        total=max(1, ref.pixels * int(rays)),
+        desc=f"reference {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays",
+        file=sys.stderr,
+        disable=None if progress is None else not progress,  # None: off unless a terminal
+        unit="ray",
+        unit_scale=True,  # 1.2M/4.5M [00:01<00:02, 1.1Mray/s]
+        dynamic_ncols=True,
+    )
     pass_rays = max(1, int(pass_rays))
     while ref.rays_done < rays:
-        ref.step(min(pass_rays, rays - ref.rays_done), progress=bar)
+        ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
     bar.close()
     if path is not None:
         _save(path, ref, ref.trace_seconds)

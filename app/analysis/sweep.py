@@ -25,8 +25,9 @@ whose stage consumes it (``s``, ``max_bands``, ``r``, ``sigma`` … to Alchemy, 
 
 The Pareto front: the points no other point beats on both time and error
 (:func:`pareto_front`), over all algorithms together and per algorithm. Outputs
-(:func:`write_outputs`): ``points.csv``, ``points.json``, ``pareto.png`` (:func:`plot_pareto`,
-drawn with Pillow) and the front as a text table (:func:`front_table`).
+(:func:`write_outputs`): ``points.csv``, ``points.json``, ``pareto.png``
+(:func:`app.analysis.plot.plot_pareto`, drawn with Pillow) and the front as a text table
+(:func:`front_table`).
 """
 
 from __future__ import annotations
@@ -36,16 +37,17 @@ import itertools
 import json
 import math
 import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from app.analysis import metrics, reference
 from app.analysis.bench import time_passes
+from app.analysis.plot import plot_pareto
 from app.camera import Camera
 from app.params import ALIASES, SAMPLES_PER_BAND, ParamError, Params, lookup
 from app.pipeline import ALGOS, Pipeline
@@ -68,8 +70,6 @@ SHORT = {
     "hbao_steps": "steps",
     "samples_per_band": "spb",
 }
-COLOURS = {"alchemy": (31, 119, 180), "vo": (230, 120, 20), "hbao": (44, 160, 44)}
-TITLES = {"alchemy": "Alchemy AO", "vo": "Volumetric Obscurance", "hbao": "HBAO"}
 
 
 # -- the grid ---------------------------------------------------------------------------------
@@ -300,40 +300,18 @@ def mark_fronts(points: Sequence[Point], metric: str = "rmse") -> list[int]:
 
 
 # -- progress -----------------------------------------------------------------------------------
-class Progress:
-    """A one-line progress bar on stderr: ``label [####----] 3/12 eta 20 s  current``."""
-
-    def __init__(self, total: int, label: str = "sweep", enabled: bool | None = None, stream=None):
-        self.total = max(1, total)
-        self.label = label
-        self.stream = stream or sys.stderr
-        self.enabled = self.stream.isatty() if enabled is None else enabled
-        self.done = 0
-        self.t0 = time.perf_counter()
-
-    def step(self, what: str = "") -> None:
-        self.done += 1
-        self.draw(what)
-
-    def draw(self, what: str = "") -> None:
-        if not self.enabled:
-            return
-        frac = min(1.0, self.done / self.total)
-        full = int(round(28 * frac))
-        dt = time.perf_counter() - self.t0
-        eta = dt / self.done * (self.total - self.done) if self.done else math.nan
-        eta_text = f"eta {eta:4.0f} s" if math.isfinite(eta) else "eta    ? s"
-        text = (
-            f"\r{self.label} [{'#' * full}{'-' * (28 - full)}] {self.done}/{self.total} {eta_text}"
-        )
-        what = what[: max(0, 100 - len(text))]
-        self.stream.write(f"{text}  {what:<40s}")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+def progress_bar(total: int, label: str = "sweep", enabled: bool | None = None, stream=None):
+    """A one-line tqdm bar on stderr: ``label: 25%|##   | 3/12 [00:20<01:00]  current``; shown
+    when ``enabled``, or, when it is None, when the stream is a terminal. Set the current item
+    with ``set_postfix_str``, count with ``update()``, end with ``close()``."""
+    return tqdm(
+        total=max(1, total),
+        desc=label,
+        file=stream or sys.stderr,
+        disable=None if enabled is None else not enabled,  # None: off unless a terminal
+        unit="point",
+        dynamic_ncols=True,
+    )
 
 
 # -- the sweep ----------------------------------------------------------------------------------
@@ -410,10 +388,10 @@ def run_sweep(
             for name, r in v.refs.items():
                 how = "from the cache" if r.from_cache else f"traced in {r.seconds:.1f} s"
                 say(f"  {v.name}: reference {name} ({r.rays} rays) {how}")
-        bar = Progress(len(todo), "sweep", progress)
+        bar = progress_bar(len(todo), "sweep", progress)
         points = []
         for a, combo, params in todo:
-            bar.draw(f"{a} {', '.join(f'{k}={_fmt(v)}' for k, v in combo.items())}")
+            bar.set_postfix_str(f"{a} {', '.join(f'{k}={_fmt(v)}' for k, v in combo.items())}")
             points.append(
                 measure(
                     pipe,
@@ -426,7 +404,7 @@ def run_sweep(
                     settings=combo,
                 )
             )
-            bar.step()
+            bar.update()
         bar.close()
         from app.gl.context import is_software, renderer_name
 
@@ -625,165 +603,3 @@ def front_table(points: Sequence[Point], metric: str = "rmse", which: str = "fro
             f"{p.label()}"
         )
     return "\n".join(lines)
-
-
-# -- the plot -----------------------------------------------------------------------------------
-def nice_ticks(lo: float, hi: float, n: int = 6) -> list[float]:
-    """Round tick values covering [lo, hi], about ``n`` of them (1, 2, 5 × 10^k steps)."""
-    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
-        hi = lo + 1.0 if math.isfinite(lo) else 1.0
-        lo = hi - 1.0
-    raw = (hi - lo) / max(1, n - 1)
-    mag = 10 ** math.floor(math.log10(raw))
-    step = next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw)
-    start = math.floor(lo / step) * step
-    ticks = []
-    v = start
-    while v <= hi + step * 1e-9:
-        ticks.append(round(v, 12))
-        v += step
-    if ticks[-1] < hi:
-        ticks.append(round(ticks[-1] + step, 12))
-    return ticks
-
-
-def plot_pareto(
-    points: Sequence[Point],
-    path: Path,
-    *,
-    metric: str = "rmse",
-    title: str = "",
-    size: tuple[int, int] = (960, 600),
-) -> Path:
-    """time (x) vs error (y): one colour per algorithm, every point a dot; each algorithm's
-    own front as a thin line, the front of all algorithms as a thick grey staircase with its
-    points ringed in black; axes with ticks and a legend. PNG written to ``path``."""
-    from PIL import Image, ImageDraw
-
-    from app.views import _font
-
-    W, H = size
-    img = Image.new("RGB", size, (255, 255, 255))
-    d = ImageDraw.Draw(img)
-    f_small, f_label, f_title = _font(13), _font(15), _font(17)
-    left, right, top, bottom = 78, 24, 46, 62
-    x0, x1, y0, y1 = left, W - right, top, H - bottom  # plot box (y0 top)
-    xy = [(p.time_ms, p.error(metric)) for p in points]
-    good = [(t, e) for t, e in xy if math.isfinite(t) and math.isfinite(e)]
-    ts = [t for t, _ in good] or [0.0, 1.0]
-    es = [e for _, e in good] or [0.0, 1.0]
-    xt = nice_ticks(0.0, max(ts) * 1.05, 9)
-    e_lo, e_hi = min(es), max(es)
-    pad = 0.06 * (e_hi - e_lo or max(e_hi, 1e-3))
-    yt = nice_ticks(max(0.0, e_lo - pad), e_hi + pad)
-
-    def X(t):
-        return x0 + (t - xt[0]) / (xt[-1] - xt[0]) * (x1 - x0)
-
-    def Y(e):
-        return y1 - (e - yt[0]) / (yt[-1] - yt[0]) * (y1 - y0)
-
-    grid_c, axis_c, text_c = (232, 232, 236), (60, 60, 60), (30, 30, 30)
-    for t in xt:
-        d.line([(X(t), y0), (X(t), y1)], fill=grid_c)
-        label = f"{t:g}"
-        d.text(
-            (X(t) - d.textlength(label, font=f_small) / 2, y1 + 6), label, fill=text_c, font=f_small
-        )
-    for e in yt:
-        d.line([(x0, Y(e)), (x1, Y(e))], fill=grid_c)
-        label = f"{e:g}"
-        d.text(
-            (x0 - 8 - d.textlength(label, font=f_small), Y(e) - 7), label, fill=text_c, font=f_small
-        )
-    d.rectangle([x0, y0, x1, y1], outline=axis_c)
-    xlabel = "AO cost per frame, ms (AO + filter [+ down/upsample]; median)"
-    d.text(
-        ((x0 + x1 - d.textlength(xlabel, font=f_label)) / 2, H - 28),
-        xlabel,
-        fill=text_c,
-        font=f_label,
-    )
-    ylabel = {
-        "rmse": "RMSE vs ray-traced truth (as shipped)",
-        "calibrated_rmse": "RMSE vs ray-traced truth (calibrated gain)",
-    }[metric]
-    tw = int(d.textlength(ylabel, font=f_label)) + 4
-    lab = Image.new("RGB", (tw, 20), (255, 255, 255))
-    ImageDraw.Draw(lab).text((2, 1), ylabel, fill=text_c, font=f_label)
-    lab = lab.rotate(90, expand=True)
-    img.paste(lab, (8, int((y0 + y1) / 2 - tw / 2)))
-    if title:
-        d.text((x0, 14), title, fill=text_c, font=f_title)
-
-    # The overall front: a staircase (each step holds its error until the next point).
-    front = [i for i, p in enumerate(points) if p.front]
-    front.sort(key=lambda i: xy[i][0])
-    if front:
-        stair = []
-        for k, i in enumerate(front):
-            t, e = xy[i]
-            stair.append((X(t), Y(e)))
-            nxt = xy[front[k + 1]][0] if k + 1 < len(front) else xt[-1]
-            stair.append((X(nxt), Y(e)))
-        d.line(stair, fill=(150, 150, 150), width=3)
-    for algo in ALGOS:
-        own = sorted(
-            (i for i, p in enumerate(points) if p.algo == algo and p.algo_front),
-            key=lambda i: xy[i][0],
-        )
-        if len(own) > 1:
-            d.line([(X(xy[i][0]), Y(xy[i][1])) for i in own], fill=COLOURS[algo], width=1)
-    for i, p in enumerate(points):
-        t, e = xy[i]
-        if not (math.isfinite(t) and math.isfinite(e)):
-            continue
-        c = COLOURS.get(p.algo, (100, 100, 100))
-        r = 6 if p.front else 4
-        d.ellipse(
-            [X(t) - r, Y(e) - r, X(t) + r, Y(e) + r],
-            fill=c,
-            outline=(0, 0, 0) if p.front else None,
-            width=2 if p.front else 1,
-        )
-    # Labels of the front's points (short names: R = filter radius, × = AO scale, ...).
-    # A label that would overlap an earlier one (or leave the box) is left out.
-    boxes: list[tuple[float, float, float, float]] = []
-    f_tiny = _font(11)
-    for i in front:
-        t, e = xy[i]
-        text = points[i].short_label()
-        if not text:
-            continue
-        for dx, dy in ((8, -18), (8, 4), (-8 - d.textlength(text, font=f_tiny), -18)):
-            bx, by = X(t) + dx, Y(e) + dy
-            box = (bx - 2, by - 1, bx + d.textlength(text, font=f_tiny) + 2, by + 14)
-            inside = x0 < box[0] and box[2] < x1 and y0 < box[1] and box[3] < y1
-            clear = all(
-                box[2] < b[0] or b[2] < box[0] or box[3] < b[1] or b[3] < box[1] for b in boxes
-            )
-            if inside and clear:
-                boxes.append(box)
-                d.text((bx, by), text, fill=(70, 70, 70), font=f_tiny)
-                break
-    # Legend.
-    present = [a for a in ALGOS if any(p.algo == a for p in points)]
-    entries = [(TITLES[a], COLOURS[a], False) for a in present]
-    entries.append(("Pareto front (all methods)", (150, 150, 150), True))
-    lw = max(int(d.textlength(t, font=f_small)) for t, _, _ in entries) + 40
-    lx, ly = x1 - lw - 10, y0 + 10
-    d.rectangle(
-        [lx, ly, lx + lw, ly + 8 + 20 * len(entries)], fill=(255, 255, 255), outline=(200, 200, 200)
-    )
-    for k, (text, c, is_front) in enumerate(entries):
-        cy = ly + 14 + 20 * k
-        if is_front:
-            d.line([(lx + 8, cy), (lx + 28, cy)], fill=c, width=3)
-            d.ellipse([lx + 12, cy - 6, lx + 24, cy + 6], outline=(0, 0, 0), width=2)
-        else:
-            d.ellipse([lx + 13, cy - 5, lx + 23, cy + 5], fill=c)
-        d.text((lx + 34, cy - 8), text, fill=text_c, font=f_small)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    img.save(path, optimize=True)
-    return path
