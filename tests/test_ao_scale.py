@@ -195,9 +195,11 @@ def test_flat_plane_stays_one_at_half_resolution(make_pipeline, size):
 
 
 def test_half_resolution_matches_full_resolution_on_the_gear_stage(make_pipeline, gear):
-    """Measured at 320×180 (Alchemy, scene defaults): filtered A at half vs full resolution
-    differs by RMSE 0.082, and the half-resolution AO is as close to the ray-traced truth
-    (RMSE 0.191 vs 0.184 at full resolution; 32 rays per pixel). Bounds: 0.10 and +0.02."""
+    """Measured at 320×180 (Alchemy, scene defaults, σ = 0.25·r): filtered A at half vs full
+    resolution differs by RMSE 0.029, and the half-resolution AO is about as close to the
+    ray-traced truth (RMSE 0.071 vs 0.064 at full resolution; 32 rays per pixel); their
+    correlation is 0.90. Bounds: 0.10, +0.02 and 0.88. (At the old default σ = r, with its
+    clamped black creases common to both: 0.082, 0.191 vs 0.185, correlation 0.92.)"""
     size = (320, 180)
     base = Params(scene_defaults(gear.diagonal))
     full = make_pipeline(gear, size, base)
@@ -214,4 +216,4 @@ def test_half_resolution_matches_full_resolution_on_the_gear_stage(make_pipeline
     e_full, e_half = rmse(f, ref.A, m), rmse(h, ref.A, m)
     assert e_half < e_full + 0.02, f"half {e_half:.4f} vs full {e_full:.4f}"
     # The upsampled image keeps the full-resolution structure: correlation with full res.
-    assert np.corrcoef(f[m], h[m])[0, 1] > 0.9
+    assert np.corrcoef(f[m], h[m])[0, 1] > 0.88
