@@ -796,8 +796,9 @@ DEPTH_SAFE_K = 64.0
 # measured against the AO radius r bounds the shift of A: on the ten scenes of assets/scenes
 # and the gear stage (d16/d24/d32f, near 1e-4 m to the file's, finite and infinite far, all
 # three algorithms, 160×90), mean |ΔA| vs z32f stayed under 0.9·(δ − β·d)/r at the distance
-# 99 % of the view's geometry lies within, so under DEPTH_STEP_TOL·r it stays under the 0.01
-# the stability matrix allows (every measured shift above 0.004 was flagged).
+# 99 % of the view's geometry lies within with σ = r (0.32 with the fitted σ default), so
+# under DEPTH_STEP_TOL·r it stays under the 0.01 the stability matrix allows (every measured
+# shift above 0.004 was flagged).
 DEPTH_STEP_TOL = 0.01
 
 

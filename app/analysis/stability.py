@@ -1144,8 +1144,8 @@ def _large_check(mean_tol: float):
 # is 2–5 px, and the fewer, coarser steps raise A by up to 0.062 (JapaneseTemple 0.923 vs
 # 0.861), much as full-resolution HBAO at 160×90 does by itself (0.915): the half-resolution
 # path reproduces the method at its own pixel size. At 640×360 the eleven repository scenes
-# shift by ≤ 0.007 (HBAO) and ≤ 0.012 (VO, 0.023 at 320×180); Alchemy stays within 0.017 at
-# 320×180.
+# shift by ≤ 0.007 (HBAO) and ≤ 0.012 (VO, 0.023 at 320×180); Alchemy stays within 0.008 at
+# 320×180 (0.017 with σ = r).
 HALF_RES_SIZE = {"alchemy": (320, 180), "vo": (640, 360), "hbao": (640, 360)}
 
 
