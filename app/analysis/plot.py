@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
-from app.pipeline import ALGOS
+from app.algorithms import ALGOS, REGISTRY
 
 
 class PlotPoint(Protocol):
@@ -29,8 +29,7 @@ class PlotPoint(Protocol):
     def short_label(self) -> str: ...
 
 
-COLOURS = {"alchemy": (31, 119, 180), "vo": (230, 120, 20), "hbao": (44, 160, 44)}
-TITLES = {"alchemy": "Alchemy AO", "vo": "Volumetric Obscurance", "hbao": "HBAO"}
+COLOURS = {a.name: a.colour for a in REGISTRY.values()}  # one per method (app/algorithms.py)
 
 
 def nice_ticks(lo: float, hi: float, n: int = 6) -> list[float]:
@@ -173,7 +172,7 @@ def plot_pareto(
                 break
     # Legend.
     present = [a for a in ALGOS if any(p.algo == a for p in points)]
-    entries = [(TITLES[a], COLOURS[a], False) for a in present]
+    entries = [(REGISTRY[a].title, COLOURS[a], False) for a in present]
     entries.append(("Pareto front (all methods)", (150, 150, 150), True))
     lw = max(int(d.textlength(t, font=f_small)) for t, _, _ in entries) + 40
     lx, ly = x1 - lw - 10, y0 + 10

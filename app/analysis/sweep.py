@@ -8,11 +8,11 @@ For every algorithm and every combination of the grid's values that applies to i
   the half-resolution copy (``downsample``) and the upsample. The G-buffer is shared by every
   algorithm and every setting, so it is reported apart (``gbuffer_ms``), not in the cost.
 - **error** of the filtered AO against the ray-traced truth of the falloff the method implies
-  (:data:`TRUTH_FOR`, as in the ``compare`` command): RMSE, SSIM, mean signed error (negative =
-  too dark), MAE, PSNR over the scene pixels, *as shipped*; and *calibrated*: after one gain γ
-  (:func:`app.analysis.metrics.fit_gain`) fitted on a second view, the camera orbited by
-  :data:`CALIBRATION_ORBIT_DEG` about its target, and applied to the main view (σ = 1 is not
-  calibrated to the integral; for Alchemy γ·σ is then the calibrated strength).
+  (each registry entry's ``truth``, app/algorithms.py, as in the ``compare`` command): RMSE,
+  SSIM, mean signed error (negative = too dark), MAE, PSNR over the scene pixels, *as
+  shipped*; and *calibrated*: after one gain γ (:func:`app.analysis.metrics.fit_gain`) fitted
+  on a second view, the camera orbited by :data:`CALIBRATION_ORBIT_DEG` about its target, and
+  applied to the main view (for Alchemy γ·σ is then the calibrated strength).
 
 The truth is traced once per view from the *base* settings' G-buffer, at the base r (a grid
 over r asks "how close does a smaller, cheaper r get to the look of this r?"), and cached on
@@ -45,21 +45,16 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from app.algorithms import ALGOS, REGISTRY, owner_of
 from app.analysis import metrics, reference
 from app.analysis.bench import time_passes
 from app.analysis.plot import plot_pareto
 from app.camera import Camera
 from app.params import ALIASES, SAMPLES_PER_BAND, ParamError, Params, lookup
-from app.pipeline import ALGOS, Pipeline
+from app.pipeline import Pipeline
 
-# The truth each method is scored against: the falloff its estimator implies (reference.py).
-TRUTH_FOR = {"alchemy": "alchemy", "vo": "vo", "hbao": "hbao"}
-# The falloff to trace to get a given one (each weighting accumulates its family).
-TRACE_FOR = {"alchemy": "alchemy", "ao": "alchemy", "vo": "hbao", "hbao": "hbao"}
 CALIBRATION_ORBIT_DEG = 25.0
 METRICS = ("rmse", "calibrated_rmse")
-# The stage of a table entry that makes it one algorithm's (else it applies to all).
-STAGE_ALGO = {"alchemy": "alchemy", "vo": "vo", "hbao": "hbao"}
 # Short names for the plot's labels of front points.
 SHORT = {
     "filter_radius": "R",
@@ -74,10 +69,10 @@ SHORT = {
 
 # -- the grid ---------------------------------------------------------------------------------
 def algo_of(name: str) -> str | None:
-    """The algorithm a table entry belongs to, or None when it applies to every algorithm."""
-    if name in ALIASES:
-        name = ALIASES[name]
-    return STAGE_ALGO.get(lookup(name).stage)
+    """The algorithm a table entry (or alias) belongs to, or None when it applies to all."""
+    name = ALIASES.get(name, name)
+    lookup(name)  # an unknown name says what is valid
+    return owner_of(name)
 
 
 def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
@@ -146,8 +141,8 @@ def make_view(
     refs: dict[str, reference.ReferenceResult] = {}
     truth: dict[str, np.ndarray] = {}
     for a in algos:
-        falloff = TRUTH_FOR[a]
-        trace = TRACE_FOR[falloff]
+        falloff = REGISTRY[a].truth
+        trace = reference.traced_as(falloff)
         if trace not in refs:
             refs[trace] = reference.reference_for(pipe, falloff=trace, rays=rays, progress=progress)
         truth[falloff] = refs[trace].get(falloff)[0]
@@ -240,14 +235,16 @@ def measure(
     pipe.set_params(params)
     timing = time_passes(pipe, main.camera, (algo,), repeat=repeat, warmup=warmup)
     est = pipe.read_ao("filtered", algo=algo)  # the last timed frame: the main view
-    truth = main.truth[TRUTH_FOR[algo]]
+    truth = main.truth[REGISTRY[algo].truth]
     shipped = metrics.evaluate(est, truth, main.mask, with_flip=False)
     calibrated = gain = None
     if calibration is not None:
         pipe.render(calibration.camera, algos=(algo,))
         cal_est = pipe.read_ao("filtered", algo=algo)
         try:
-            gain = metrics.fit_gain(cal_est, calibration.truth[TRUTH_FOR[algo]], calibration.mask)
+            gain = metrics.fit_gain(
+                cal_est, calibration.truth[REGISTRY[algo].truth], calibration.mask
+            )
             calibrated = metrics.evaluate(est, truth, main.mask, gain=gain, with_flip=False)
         except ValueError:  # no obscurance at all to scale
             gain, calibrated = None, shipped
@@ -438,7 +435,7 @@ def run_sweep(
                 }
                 for v in views
             },
-            "truth": dict(TRUTH_FOR),
+            "truth": {a: REGISTRY[a].truth for a in ALGOS},
             "calibration": (
                 f"gain fitted on the camera orbited {CALIBRATION_ORBIT_DEG:g}° about its target "
                 f"({calibration_rays} rays/pixel), applied to the main view"
