@@ -1,6 +1,6 @@
 """Perspective cameras: look-at, projection, fit-to-bounds, guard-band widening (numpy only).
 
-Conventions (algorithms.md §0): camera space is right-handed, the camera looks down −z, +y is
+Conventions (docs/algorithms.md §0): camera space is right-handed, the camera looks down −z, +y is
 up; a visible point has z_C < 0 and distance d = −z_C. Matrices are numpy (4, 4) float64 in
 row-major maths convention (``p_clip = P @ V @ p_world``); transpose when uploading to GLSL.
 
@@ -79,7 +79,7 @@ def perspective(
 
 
 def proj_scale(fov_y_deg: float, height_px: int) -> float:
-    """Pixels per metre at unit distance: H_px / (2·tan(fovy/2)) (algorithms.md §0)."""
+    """Pixels per metre at unit distance: H_px / (2·tan(fovy/2)) (docs/algorithms.md §0)."""
     return height_px / (2.0 * math.tan(math.radians(fov_y_deg) / 2.0))
 
 

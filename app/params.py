@@ -4,7 +4,7 @@ Everything that takes a parameter reads this table: uniform upload, shader defin
 validation, presets and the GUI sliders. Names are the paper's symbols (`sigma`, `k`, `beta`,
 `epsilon`, `r`, `s`); English lives in ``label`` and ``doc``.
 
-Scale. The estimator (algorithms.md §1) is not scale-free: σ stands for π·u, a length, and ε is
+Scale. The estimator (docs/algorithms.md §1) is not scale-free: σ stands for π·u, a length, and ε is
 added to v·v, an area. The talk's σ = 1, ε = 10⁻⁵ suit a metre-scale scene with r ≈ 1 m. Our
 scenes span 7 cm to 37 m, so when neither a preset nor ``--set`` gives them, r, σ and ε come
 from the scene (:func:`scene_defaults`): r = R_FRACTION × bounding-box diagonal, σ = 0.25·L
@@ -417,7 +417,7 @@ TABLE: tuple[Param, ...] = (
         stage="composite",
         doc="Base albedo of every surface under the sky/ground environment light.",
     ),
-    # --- Volumetric Obscurance (Loos & Sloan 2010, line samples; algorithms.md §3) ---------
+    # --- Volumetric Obscurance (Loos & Sloan 2010, line samples; docs/algorithms.md §3) ---------
     Param(
         name="vo_R",
         symbol="R",
@@ -489,7 +489,7 @@ TABLE: tuple[Param, ...] = (
         doc="When either sample of a pair (u, −u) sees a surface in front of its whole chord "
         "(an occluder outside the sphere), count the pair as the tangent plane: fewer haloes.",
     ),
-    # --- HBAO (Bavoil, Sainz, Dimitrov 2008; algorithms.md §4) ------------------------------
+    # --- HBAO (Bavoil, Sainz, Dimitrov 2008; docs/algorithms.md §4) ------------------------------
     Param(
         name="hbao_R",
         symbol="R",

@@ -42,7 +42,7 @@ def wall_ao(x, r):
 
 
 def test_analytic_formula_matches_the_documented_values():
-    # algorithms.md §5b: d = 0.25, r = 1 → 0.657481; d = 0.5 → 0.804499; crease ½; x ≥ r → 1.
+    # docs/algorithms.md §5b: d = 0.25, r = 1 → 0.657481; d = 0.5 → 0.804499; crease ½; x ≥ r → 1.
     assert wall_ao(0.25, 1.0) == pytest.approx(0.657481, abs=1e-6)
     assert wall_ao(0.5, 1.0) == pytest.approx(0.804499, abs=1e-6)
     assert wall_ao(0.0, 1.0) == pytest.approx(0.5)

@@ -1,4 +1,4 @@
-"""Numerical stability at the extremes (issue 5): the matrix in CI, the fixes it needed, the
+"""Numerical stability at the extremes: the matrix in CI, the fixes it needed, the
 table's notices, the report command, and property tests on the oracles and the table."""
 
 from __future__ import annotations

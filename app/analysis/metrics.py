@@ -1,4 +1,4 @@
-"""Accuracy of an AO estimate against a ray-traced truth (algorithms.md §5, §5b).
+"""Accuracy of an AO estimate against a ray-traced truth (docs/algorithms.md §5, §5b).
 
 Every metric is taken over a boolean ``mask`` of scene pixels (no sky; crop the guard band
 off first, or pass ``guard`` to :func:`scene_mask`). Images are (h, w) float A in [0, 1].

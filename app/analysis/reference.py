@@ -1,4 +1,4 @@
-"""World-space ray-traced ground truth for the screen-space estimators (algorithms.md §5, §5b).
+"""World-space ray-traced ground truth for the screen-space estimators (docs/algorithms.md §5, §5b).
 
 At every visible pixel of a rendered frame, rays start from the G-buffer position that the
 screen-space shaders read (so silhouettes match pixel for pixel), offset by ε along the

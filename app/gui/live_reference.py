@@ -9,7 +9,7 @@ when the camera, r, the normals or the render size change; σ, k and the rest do
 the truth, only the error map.
 
 Falloff: ``alchemy`` (Zhukov's obscurance with the talk's g, u = r/π: the truth that Alchemy
-AO implies, algorithms.md §5b). The error view is Alchemy's filtered AO − reference on
+AO implies, docs/algorithms.md §5b). The error view is Alchemy's filtered AO − reference on
 [−0.25, 0.25]: red where Alchemy is too dark, blue where it is too light.
 """
 
