@@ -36,6 +36,16 @@ MAX_HBAO_STEPS = 32
 AO_SCALES = (1.0, 0.5)
 
 
+# The shipped strength and guard as multiples of r: σ stands for π·u, a length, and ε is added to
+# v·v, an area, so both scale with r (module doc). The ratios come from the fit in
+# docs/speed-accuracy.md ("The shipped default").
+# σ/r = 0.25: the least-squares fit of Alchemy (k = 1) to its own falloff g (u = r/π, as compare
+# and sweep score it) over the eleven repository scenes, benchmarks/fit_default.py; the talk's
+# σ = r was about four times too strong for that normalised integral.
+SIGMA_PER_R = 0.25
+EPSILON_PER_R2 = 1e-5
+
+
 class ParamError(ValueError):
     """A parameter name or value that the table refuses; the message says why and what fits."""
 
@@ -150,7 +160,7 @@ TABLE: tuple[Param, ...] = (
         symbol="σ",
         label="Strength",
         unit="m",
-        default=1.0,
+        default=SIGMA_PER_R * 1.0,  # for the table's r = 1 m, as every scene default is
         lo=0.0,
         hi=1e6,
         log=False,
@@ -705,14 +715,6 @@ def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
     return out
 
 
-# The shipped strength and guard as multiples of r: σ stands for π·u, a length, and ε is added to
-# v·v, an area, so both scale with r (module doc). The ratios come from the fit in
-# docs/speed-accuracy.md ("The shipped default").
-# σ/r = 0.25: the least-squares fit of Alchemy (k = 1) to its own falloff g (u = r/π, as compare
-# and sweep score it) over the eleven repository scenes, benchmarks/fit_default.py; the talk's
-# σ = r was about four times too strong for that normalised integral.
-SIGMA_PER_R = 0.25
-EPSILON_PER_R2 = 1e-5
 # What follows r unless given: σ, ε and the VO and HBAO radii (every method measures the same
 # neighbourhood as Alchemy's r unless told otherwise).
 R_FOLLOWERS = ("sigma", "epsilon", "vo_R", "hbao_R")

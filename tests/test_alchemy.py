@@ -183,7 +183,10 @@ def test_16_bit_depth_without_bias_self_shadows_and_bias_fixes_it(make_pipeline)
 
     def plane_error(beta):
         pipe = make_pipeline(
-            scene, (320, 180), Params({"r": 0.5, "depth": "d16", "beta": beta, "lod": False})
+            scene,
+            (320, 180),
+            # The talk's σ = 1 (σ = 2r here): the slide's strength, darker than our default.
+            Params({"r": 0.5, "sigma": 1.0, "depth": "d16", "beta": beta, "lod": False}),
         )
         pipe.render(cam)
         pos, _ = pipe.read_gbuffer(crop=True)

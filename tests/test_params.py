@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from app.params import (
     BY_NAME,
+    SIGMA_PER_R,
     TABLE,
     ParamError,
     Params,
@@ -71,7 +72,7 @@ def test_params_are_immutable_and_compare_by_value():
     with pytest.raises(AttributeError):
         p.sigma = 3
     assert p == Params({"sigma": 2.0}) and p != Params()
-    assert p.diff(Params()) == {"sigma": (2.0, 1.0)}
+    assert p.diff(Params()) == {"sigma": (2.0, SIGMA_PER_R)}
 
 
 def test_scene_defaults_scale_with_the_scene():

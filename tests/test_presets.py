@@ -694,7 +694,7 @@ def test_export_without_a_scene_says_which_defaults_it_used(tmp_path, capsys):
     out = tmp_path / "e.json"
     assert cli.main(["preset", "export", "--set", "samples_per_band=2", "--out", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "r, sigma, epsilon not set: using the table defaults (r = 1, sigma = 1" in err
+    assert "r, sigma, epsilon not set: using the table defaults (r = 1, sigma = 0.25" in err
     got = P.load(out)
     assert got.scope == "engine" and got.values["s"] == 6 and got.values["r"] == 1.0
     assert "r, sigma, epsilon: table defaults" in got.source
