@@ -12,9 +12,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from app import DEFAULT_SCENE, ROOT, cli
+from app import DEFAULT_SCENE, ROOT, algorithms, cli
 from app import params as P
 from app.analysis import stability as S
+from app.analysis.stability import cases as stability_cases
 from app.camera import Camera, perspective
 from app.commands.stability import summary_line
 from app.derived import band_sample_counts
@@ -26,13 +27,13 @@ from app.passes import hbao as hbao_pass
 from app.passes import vo as vo_pass
 from app.passes.gbuffer import proj_info
 from app.scene import load_scene
-from app.synthetic import flat_plane, make_scene, quad
+from app.synthetic import box, flat_plane, make_scene, quad
 
 import oracle
 
 CI_SIZE = (128, 72)  # guard band 2 px
 CI_LARGE = (1024, 1024)
-ALGOS = S.algorithms()
+ALGOS = algorithms.ALGOS
 
 
 # --- the matrix, every case for every algorithm ---------------------------------------------
@@ -131,7 +132,7 @@ def test_measure_counts_nan_inf_and_out_of_range_pixels():
     a = np.ones((4, 5), np.float32)
     a[0, 0], a[1, 1], a[2, 2], a[3, 3] = np.nan, np.inf, -0.5, 0.25
     res = S.Result("x", "g", "alchemy", "", "pass")
-    S._measure(res, [_frame(a, plane=True)])
+    S.measure(res, [_frame(a, plane=True)])
     assert res.nonfinite == 2 * 2  # raw and filtered
     assert res.out_of_range == 2
     assert res.a_min == -0.5 and res.a_max == 1.0
@@ -162,7 +163,7 @@ def test_an_expectation_that_cannot_apply_never_hides_nan(gl):
         "n/a but poisoned",
         "test",
         "cannot apply",
-        lambda i, a: [S._poisoned(i, a)],
+        lambda i, a: [stability_cases._poisoned(i, a)],
         lambda f, a, i: S.not_applicable("nothing to measure"),
     )
     with ctx:
@@ -215,7 +216,7 @@ def test_checks_that_cannot_apply_to_a_200_m_plane_say_na_and_why(gl):
 def test_a_clip_plane_that_cuts_every_pixel_away_is_na(gl):
     """near 1 m in front of an object 0.3 m from the camera: nothing left to compare."""
     ctx, programs = gl
-    scene = make_scene([S.box((-0.05, 0, -0.05), (0.05, 0.1, 0.05))], "small box")
+    scene = make_scene([box((-0.05, 0, -0.05), (0.05, 0.1, 0.05))], "small box")
     cam = Camera((0.2, 0.2, 0.2), (0.0, 0.05, 0.0), fov_y=50.0, near=0.01, far=5.0)
     inputs = S.Inputs(scene, cam, Params(scene_defaults(scene.diagonal)), NA_SIZE)
     with ctx:
@@ -637,5 +638,5 @@ def test_the_shaders_give_finite_a_in_unit_range_for_any_in_range_parameters(gl,
 def test_max_samples_constants_match_the_table():
     assert P.BY_NAME["s"].hi == P.MAX_SAMPLES
     for algo in ALGOS:
-        for name in S.KNOBS[algo].samples:
+        for name in algorithms.REGISTRY[algo].samples:
             assert name in P.BY_NAME

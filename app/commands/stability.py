@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.algorithms import ALGOS
 from app.analysis import stability as S
 
 DEFAULT_SIZE = (320, 180)
@@ -70,7 +71,7 @@ def cmd_stability(args) -> int:
     from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context, renderer_name
 
-    algos = S.algorithms()
+    algos = ALGOS
     if args.algos:
         wanted = tuple(a.strip() for a in args.algos.split(",") if a.strip())
         bad = [a for a in wanted if a not in algos]
@@ -164,7 +165,7 @@ def highlights(results) -> list[str]:
     c = _value(results, "touching the near plane", "alchemy")
     if c:
         out.append(f"Near-plane radius clamp (Alchemy): {c.measured}.")
-    tilt = {a: _value(results, "crease, camera tilting 10°..70°", a) for a in S.algorithms()}
+    tilt = {a: _value(results, "crease, camera tilting 10°..70°", a) for a in ALGOS}
     spreads = {a: r.value for a, r in tilt.items() if r is not None and r.value is not None}
     if spreads:
         text = ", ".join(f"{a} {v:.3f}" for a, v in spreads.items())
@@ -173,7 +174,7 @@ def highlights(results) -> list[str]:
             verdict = "holds" if spreads["alchemy"] < spreads["vo"] else "does NOT hold"
             line += f"; the talk's claim that Alchemy beats VO here {verdict}"
         out.append(line + ".")
-    edge = {a: _value(results, "screen edge, guard band", a) for a in S.algorithms()}
+    edge = {a: _value(results, "screen edge, guard band", a) for a in ALGOS}
     edge = {a: r for a, r in edge.items() if r is not None}
     if edge:
         out.append("Screen edge: " + "; ".join(f"{a}: {r.measured}" for a, r in edge.items()) + ".")
