@@ -8,9 +8,12 @@ Errors a user can fix raise :class:`UsageError` (one line, no traceback, exit 2 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from app import DEFAULT_SCENE
 from app.camera import Camera, clip_planes_for
@@ -62,10 +65,30 @@ def resolve_params(
         f"r = {params.r:.4g} m ({source}); sigma = {params.sigma:.4g}, "
         f"epsilon = {params.epsilon:.3g}, s = {params.s} ({params.max_bands} bands)"
     )
-    clip = {} if camera is None else {"near": camera.near, "far": camera.far, "fov_y": camera.fov_y}
+    clip = {}
+    if camera is not None:
+        clip = {"near": camera.near, "far": camera.far, "fov_y": camera.fov_y}
+        clip["depth"] = geometry_reach(scene, camera)
     for note in notices(params, **clip):
         say(f"notice: {note}")
     return params
+
+
+def geometry_reach(scene, camera: Camera) -> float | None:
+    """How far from the eye the scene's geometry can reach (m): the farthest corner of its
+    bounds, no farther than the far plane. An upper bound of what the depth buffer holds,
+    so the depth round-off notices (app.params.notices) err on the side of saying so."""
+    bounds = getattr(scene, "bounds", None)
+    if bounds is None:
+        return None
+    lo, hi = np.asarray(bounds, dtype=np.float64)
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    reach = float(np.linalg.norm(corners - np.asarray(camera.position), axis=1).max())
+    if not math.isfinite(reach):
+        return None
+    return min(reach, camera.far) if camera.far and math.isfinite(camera.far) else reach
 
 
 def resolve_camera(

@@ -114,3 +114,25 @@ def test_ao_is_invariant_when_scene_and_r_scale_together(make_pipeline):
         params = layered(scene.diagonal, {"r": 0.5 * scale})
         got.append(floor_ao(make_pipeline, scene, cam, params, (0.1, 0.25, 0.5), scale))
     assert np.allclose(got[0], got[1], atol=2e-3), got
+
+
+def test_the_cli_notices_depth_round_off_at_a_tiny_near_plane():
+    """The relief rule (app.params.notices with ``depth``) fires for d24 at near 1e-4 m from
+    the front end too, not only in the stability matrix; at the file's own near it is quiet."""
+    from dataclasses import replace
+
+    from app.scene import load_scene
+
+    from conftest import sample_scene
+
+    scene = load_scene(sample_scene("Ingenuity"))
+    cam = frontend.resolve_camera(scene, (320, 180))
+    assert 0 < frontend.geometry_reach(scene, cam) <= cam.far
+    said: list[str] = []
+    frontend.resolve_params(scene, None, ["depth=d24"], say=said.append, camera=cam)
+    assert not [s for s in said if s.startswith("notice:")]
+    frontend.resolve_params(
+        scene, None, ["depth=d24"], say=said.append, camera=replace(cam, near=1e-4)
+    )
+    (note,) = [s for s in said if s.startswith("notice:")]
+    assert "depth=d24 with near = 0.0001 m" in note and "depth=z32f" in note
