@@ -8,7 +8,7 @@ For each scene (the default gear stage and two sample scenes) and each size, in 
 - every method on a ladder of sample budgets N = 4, 8, 16, 24 per pixel: Alchemy s = N (the
   shipped 3 LOD bands; fewer where r′ is small), VO N line samples, HBAO 4 directions × N/4
   steps (8 × 3 for 24), each with the shared filter at R = 6 (13 px, shipped) and R = 2
-  (5 px); everything else at the scene defaults (r = 3 % of the diagonal, σ = r);
+  (5 px); everything else at the scene defaults (r = 3 % of the diagonal, σ = 0.25·r);
 - each point timed with app.analysis.bench.time_passes (1 warm-up, ``--repeat`` timed frames;
   the median per pass) and scored against the ray-traced truth of its own falloff
   (each registry entry's truth, app/algorithms.py) at ``--rays`` rays per pixel (cached on

@@ -5,7 +5,8 @@ rays from the same positions. Each method is scored against the truth with the f
 implies (each registry entry's ``truth``, app/algorithms.py: Alchemy ↔ g, VO ↔ its sphere,
 HBAO ↔ 1 − (t/r)²) and against
 binary AO, as shipped and calibrated: a gain fitted on a second view (the camera orbited by
-``CALIBRATION_ORBIT_DEG``) and applied to the main view, since σ = 1 is not calibrated.
+``CALIBRATION_ORBIT_DEG``) and applied to the main view: how much of the error a better tone
+would remove.
 """
 
 from __future__ import annotations

@@ -17,9 +17,9 @@ off first, or pass ``guard`` to :func:`scene_mask`). Images are (h, w) float A i
 Pixels outside the mask are set to the truth before the windowed metrics (SSIM, FLIP), so
 the sky and the guard band add nothing to them.
 
-Calibration: σ = 1 is not calibrated to the integral, so each method is also reported after
-one least-squares gain γ. The model is what a change of strength does to first order
-(exactly, for Alchemy with k = 1 and no clamping, where 1 − A is proportional to σ):
+Calibration: a tone that does not match the integral is error a gain removes, so each method
+is also reported after one least-squares gain γ. The model is what a change of strength does
+to first order (exactly, for Alchemy with k = 1 and no clamping, where 1 − A ∝ σ):
 
     A_γ = clip(1 − γ·(1 − A), 0, 1),   γ* = argmin Σ_mask (1 − γ(1 − A) − T)²
                                            = Σ (1 − A)(1 − T) / Σ (1 − A)².

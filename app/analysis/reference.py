@@ -17,7 +17,8 @@ The falloffs (:data:`FALLOFFS`), each the truth that one estimator implies:
   g(t) = u·t·max(u, t)⁻², which rises linearly to 1 at t = u and falls as u/t beyond; max g = 1,
   so g needs no further normalisation. The talk sets σ = π·u, so u = σ/π; the truth must not
   move with the σ under test (σ is what calibration fits), so u is fixed by the reference:
-  by default u = r/π, the value at the scene-default strength σ = r (app.params.scene_defaults).
+  by default u = r/π, the talk's σ = r read as π·u. The shipped σ = SIGMA_PER_R·r
+  (app.params) is the least-squares fit of the estimator to this fixed truth.
   g(0) = 0: a contact occluder contributes nothing (A_g → 1 at a crease, A_ao → ½).
 - ``hbao`` (uniform, f = 1 − (t/r)²): HBAO integrates (sin h − sin t)·W over azimuth, which is
   the solid angle (not the cosine-weighted one) below the horizon, attenuated by
