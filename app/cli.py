@@ -13,13 +13,11 @@ import importlib
 import sys
 from pathlib import Path
 
-from app.algorithms import ALGOS, REGISTRY
-from app.commands.options import UsageError, add_scene_options, has_display, scene_setup
-from app.params import TABLE, ParamError
+# Only the standard library at the top: `from app.cli import main` must be quick, so that a
+# Ctrl-C at any moment reaches main()'s handler (rc 130, one line) rather than an import.
 
-VIEWS = ("env", "raw", "filtered", "lit", "lod", "full", "sheet")
-# The methods render can run (app/algorithms.py), and the ray-traced truth.
-RENDER_ALGOS = (*ALGOS, "reference")
+# The composite pass's views (app/passes/composite.py), and the comparison sheet.
+VIEWS = (*COMPOSITE_VIEWS, "sheet")
 # Further subcommands, each a module with register(subparsers) that sets ``func`` (their scene
 # options come from app.commands.options, which sits on app.frontend).
 COMMAND_MODULES: list[str] = [
@@ -31,9 +29,22 @@ COMMAND_MODULES: list[str] = [
     "app.commands.sweep",
     "app.commands.tune",
 ]
+# Where `aostudio` with no arguments writes the default scene's sheet (relative to the
+# current folder).
+DEFAULT_OUT = Path("out") / "sheet.png"
+
+
+def render_algos() -> tuple[str, ...]:
+    """The methods render can run (app/algorithms.py), and the ray-traced truth."""
+    from app.algorithms import ALGOS
+
+    return (*ALGOS, "reference")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from app.algorithms import ALGOS, REGISTRY
+    from app.commands.options import add_scene_options
+
     ap = argparse.ArgumentParser(
         prog="aostudio",
         description="Alchemy AO Studio: Alchemy screen-space ambient obscurance "
@@ -58,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--algo",
-        choices=RENDER_ALGOS,
+        choices=render_algos(),
         default="alchemy",
         help="AO method (default alchemy); reference = the ray-traced truth within r",
     )
@@ -66,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--falloff",
         choices=("ao", *(REGISTRY[a].truth for a in ALGOS)),
         default="ao",
-        help="for --algo reference: binary AO (default) or the obscurance a method implies",
+        help="for --algo reference only: binary AO (default) or the obscurance a method implies",
     )
     r.add_argument(
         "--rays", type=int, default=256, metavar="N", help="for --algo reference: rays per pixel"
@@ -81,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_render(args) -> int:
+    from app.commands.options import UsageError, scene_setup
+    from app.fileio import check_output
     from app.gl.context import create_context
     from app.pipeline import Pipeline
 
@@ -97,6 +110,13 @@ def cmd_render(args) -> int:
         raise UsageError("--view full with --algo reference: the truth has no guard band")
     if args.rays < 1:
         raise UsageError(f"--rays {args.rays}: must be >= 1")
+    if args.falloff != "ao" and args.algo != "reference":
+        raise UsageError(
+            f"--falloff {args.falloff} with --algo {args.algo}: the falloff is the ray-traced "
+            "truth's; add --algo reference, or drop --falloff"
+        )
+    w, h = args.size
+    check_output(out, "--out", need=w * h * 4 + 128 if ext == ".npy" else w * h)
     scene, camera, params = scene_setup(args)
     ctx = create_context()
     try:
@@ -154,6 +174,8 @@ def write_reference(pipe, args, view: str, ext: str) -> None:
 
 
 def cmd_params(_args) -> int:
+    from app.params import TABLE
+
     for p in TABLE:
         print(
             f"{p.name:15s} {p.symbol:9s} {p.label:28s} default {p.default!s:8s} "
@@ -162,24 +184,47 @@ def cmd_params(_args) -> int:
     return 0
 
 
+def default_out(out: Path = DEFAULT_OUT, say=print) -> Path:
+    """``out``, unless a file there is not a PNG of ours: then the first free (or ours)
+    ``NAME-2.png``, ``NAME-3.png``… beside it, saying so. Never replaces another's file."""
+    from app.views import written_by_us
+
+    candidate, n = out, 1
+    while candidate.exists() and not (candidate.is_file() and written_by_us(candidate)):
+        n += 1
+        candidate = out.with_name(f"{out.stem}-{n}{out.suffix}")
+    if candidate != out:
+        say(f"{out} was not written by aostudio; writing {candidate} instead")
+    return candidate
+
+
 def cmd_default() -> int:
     """No arguments: the GUI when there is a display, else the default scene's sheet."""
-    out = (Path("out") / "sheet.png").resolve()
+    from app.commands.options import has_display
+
     if has_display():
         from app.commands.gui import cmd_gui, parse_args
 
         return cmd_gui(parse_args([]))
+    out = default_out(DEFAULT_OUT.resolve())
     args = build_parser().parse_args(["render", "--view", "sheet", "--out", str(out)])
     return cmd_render(args)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one line of their message: never our source file and line."""
+    print(f"aostudio: warning: {message}", file=sys.stderr if file is None else file)
+
+
+def _dispatch(argv: list[str]) -> int:
+    from app.commands.options import UsageError
+    from app.fileio import OutputError
     from app.gl.context import GLUnavailable
     from app.gl.programs import ShaderCompileError
+    from app.params import ParamError
     from app.presets import PresetError
     from app.scene import SceneError
 
-    argv = sys.argv[1:] if argv is None else argv
     try:
         if not argv:
             return cmd_default()
@@ -194,12 +239,40 @@ def main(argv: list[str] | None = None) -> int:
         ParamError,
         PresetError,
         SceneError,
+        OutputError,
         GLUnavailable,
         ShaderCompileError,
         ValueError,
     ) as exc:
         print(f"aostudio: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a file we did not expect to fail: still one line, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"aostudio: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line. Ctrl-C ends any command with status 130 and SIGTERM with 143, one
+    line each and no traceback; outputs are written atomically, so they are as they were."""
+    import warnings
+
+    from app.interrupts import Terminated, handlers
+
+    argv = sys.argv[1:] if argv is None else argv
+    shown = warnings.showwarning
+    warnings.showwarning = _show_warning
+    try:
+        with handlers():
+            return _dispatch(argv)
+    except KeyboardInterrupt:
+        print("aostudio: interrupted", file=sys.stderr)
+        return 130
+    except Terminated:
+        print("aostudio: terminated", file=sys.stderr)
+        return 143
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":
