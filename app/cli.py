@@ -16,8 +16,6 @@ from pathlib import Path
 # Only the standard library at the top: `from app.cli import main` must be quick, so that a
 # Ctrl-C at any moment reaches main()'s handler (rc 130, one line) rather than an import.
 
-# The composite pass's views (app/passes/composite.py), and the comparison sheet.
-VIEWS = (*COMPOSITE_VIEWS, "sheet")
 # Further subcommands, each a module with register(subparsers) that sets ``func`` (their scene
 # options come from app.commands.options, which sits on app.frontend).
 COMMAND_MODULES: list[str] = [
@@ -41,6 +39,13 @@ def render_algos() -> tuple[str, ...]:
     return (*ALGOS, "reference")
 
 
+def render_views() -> tuple[str, ...]:
+    """The composite pass's views (app/passes/composite.py), and the comparison sheet."""
+    from app.passes.composite import VIEWS
+
+    return (*VIEWS, "sheet")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from app.algorithms import ALGOS, REGISTRY
     from app.commands.options import add_scene_options
@@ -55,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_options(r)
     r.add_argument(
         "--view",
-        choices=VIEWS,
+        choices=render_views(),
         default=None,
         help="what to write (default: sheet for .png, filtered for .npy); .npy "
         "takes raw, filtered or lod (samples per pixel)",
