@@ -1,6 +1,6 @@
-"""Constants derived from the parameter table: the spiral τ table, the band sizes and the
-filter's Gaussian weights. Pure numbers (numpy only), so the passes that upload them and the
-presets that export them for the engine share one definition."""
+"""Constants derived from the parameter table: the spiral τ table, the spiral's taps, the band
+sizes and the filter's Gaussian weights. Pure numbers (numpy only), so the passes that upload
+them and the presets that export them for the engine share one definition."""
 
 from __future__ import annotations
 
@@ -41,6 +41,20 @@ def band_sample_counts(s: int, max_bands: int) -> list[int]:
     """Taps evaluated with b = 1..B bands: n_b = min(s, b·ceil(s/B))."""
     spb = samples_per_band(s, max_bands)
     return [min(s, b * spb) for b in range(1, max_bands + 1)]
+
+
+def spiral_taps(s: int, max_bands: int) -> np.ndarray:
+    """(B·s, 3) float32 rows (cos θ′_i, sin θ′_i, α_i): tap i of the n_b-tap spiral of b bands
+    in row (b − 1)·s + i, with α_i = (i + ½)/n_b and θ′_i = 2π·τ_{n_b}·α_i, the tap's angle
+    before the pixel's rotation φ (docs/algorithms.md §1); rows i ≥ n_b are 0. Rotating a row's
+    direction by φ gives the spiral's (cos θ_i, sin θ_i), θ_i = θ′_i + φ, so a tap costs the
+    shader a 2×2 rotation instead of a sin and a cos (alchemy.frag's u_spiral)."""
+    rows = np.zeros((max_bands * s, 3), np.float64)
+    for b, n in enumerate(band_sample_counts(s, max_bands)):
+        alpha = (np.arange(n) + 0.5) / n
+        theta = 2.0 * math.pi * spiral_turns(n) * alpha
+        rows[b * s : b * s + n] = np.stack([np.cos(theta), np.sin(theta), alpha], 1)
+    return rows.astype(np.float32)
 
 
 def std_dev_px(radius: int) -> float:

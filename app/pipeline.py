@@ -6,6 +6,11 @@ same G-buffer with the same guard band and goes through the same filter (its own
 the same filter parameters). ``set_params`` decides what changes: defines recompile (through
 the program cache, so switching back is free), everything else is a uniform.
 
+The G-buffer is lean, as an engine has it: camera-space z (R32F) and an octahedral normal
+(RG16), and every pass rebuilds its points from z; ``read_gbuffer`` rebuilds them on the CPU
+with the same formula (app/passes/camera_space.py), and ``io_words_per_pixel`` counts the
+32-bit words each pass of the last frame read and wrote per pixel.
+
 ``ao_scale = 0.5`` runs every AO and filter pass on a half-size copy of the G-buffer and
 upsamples the filtered AO to full resolution with depth awareness (app/passes/upsample.py);
 the frame then also times "downsample" and "<algo>.upsample", and read_ao / read_spp / image
@@ -25,11 +30,19 @@ from app.algorithms import ALGOS, REGISTRY
 from app.camera import Camera, perspective, proj_scale
 from app.gl.programs import ProgramCache
 from app.params import Params, guard_band_px, px_scale
+from app.passes import bilateral
 from app.passes.bilateral import BilateralPass
 from app.passes.composite import VIEWS, CompositePass
 from app.passes.gbuffer import GBufferPass, SceneBuffers, proj_info
 from app.passes.targets import read_float
-from app.passes.upsample import DownsamplePass, UpsamplePass, half_proj_info, half_size
+from app.passes.upsample import (
+    DownsamplePass,
+    UpsamplePass,
+    downsample_io_words,
+    half_proj_info,
+    half_size,
+    upsample_io_words,
+)
 
 # The screen-space AO algorithms a frame can run (app/algorithms.py): Alchemy AO (§1),
 # Volumetric Obscurance (§3), HBAO (§4). The choice is a render() argument, not a parameter.
@@ -186,13 +199,18 @@ class Pipeline:
         algos=("alchemy",),
         gpu_timer=None,
         reuse_gbuffer: bool = False,
+        rotation: float = 0.0,
     ) -> FrameInfo:
         """Run the G-buffer once, then each algorithm's AO and filter (``algos``: names from
         :data:`ALGOS`) for ``camera``; the targets then hold this frame.
 
         ``reuse_gbuffer``: skip the G-buffer pass when this pipeline's last one had the same
         camera, targets and G-buffer defines (the GUI while a slider is dragged; the G-buffer
-        is then bit-identical, and ``times_ms`` has no "gbuffer" entry)."""
+        is then bit-identical, and ``times_ms`` has no "gbuffer" entry).
+
+        ``rotation``: φ₀ (rad), added to every pixel's rotation of the AO patterns in this
+        frame (Alchemy's spiral, VO's disk, HBAO's directions); 0 is the shipped frame. A
+        converged estimate averages frames over several (app/analysis/errors.py)."""
         algos = self._activate(algos)
         view, proj, scale = self.matrices(camera)
         times: dict[str, float] = {}
@@ -214,31 +232,35 @@ class Pipeline:
         # Leave the caller's framebuffer bound: moderngl re-binds ctx.fbo when it creates a
         # framebuffer, which is a GL error once a released pipeline's target was left current.
         previous = self.ctx.fbo
-        gkey = (camera, self.full_size, id(g.position), p.defines("gbuffer"))
+        gkey = (camera, self.full_size, id(g.z), p.defines("gbuffer"))
         if not (reuse_gbuffer and getattr(self, "_gbuffer_key", None) == gkey):
             step("gbuffer", lambda: g.run(self.buffers, view, proj, camera.near, camera.far, p))
         self._gbuffer_key = gkey
         px = px_scale(self.size[1])
-        info = proj_info(proj)
+        full_info = info = proj_info(proj)
         self._upsampled.clear()
-        position, normal, ao_scale = g.position, g.normal, 1.0
+        z, normal, ao_scale = g.z, g.normal, 1.0
         if self.half:
             # Half-size G-buffer copy; pixel-sized quantities (r′ per metre, the "px at 720p"
             # radii) shrink with the pixels, and the projection spans the half frame.
             ds = self.downsample
             info = half_proj_info(info, self.full_size)
-            step("downsample", lambda: ds.run(g.position, g.normal, info))
-            position, normal, ao_scale = ds.position, ds.normal, 0.5
+            step("downsample", lambda: ds.run(g.z, g.normal, full_info, info))
+            z, normal, ao_scale = ds.z, ds.normal, 0.5
         ao_px, ao_proj_scale = px * ao_scale, scale * ao_scale
+        # What the AO and filter passes of this frame read, for io_words_per_pixel and
+        # floor_steps.
+        self._inputs = (z, normal, info, ao_proj_scale, ao_px, full_info)
         for a in algos:
             ao, filt = self.ao_passes[a], self.filters[a]
+            ao.rotation = float(rotation)
             step(
                 f"{a}.ao",
-                lambda ao=ao: ao.run(position, normal, p, ao_proj_scale, info, ao_px),
+                lambda ao=ao: ao.run(z, normal, p, ao_proj_scale, info, ao_px),
             )
             step(
                 f"{a}.filter",
-                lambda ao=ao, filt=filt: filt.run(ao.ao, position, normal, p, info),
+                lambda ao=ao, filt=filt: filt.run(ao.ao, normal, p, info),
             )
             if self.half:
                 step(f"{a}.upsample", lambda a=a: self._upsample(a, "filtered"))
@@ -259,13 +281,16 @@ class Pipeline:
                 "spp": self.ao_passes[algo].spp,
             }[which]
             previous = self.ctx.fbo
+            _, _, lo_info, _, _, full_info = self._inputs
             up.run(
                 which,
                 src,
-                self.downsample.position,
-                self.gbuffer.position,
+                self.downsample.z,
+                self.gbuffer.z,
                 self.gbuffer.normal,
                 self.params,
+                lo_info,
+                full_info,
                 sky_value=0.0 if which == "spp" else 1.0,
                 nearest=which == "spp",
             )
@@ -316,11 +341,69 @@ class Pipeline:
         return self._crop(read_float(self._output(algo, "spp"))[..., 0], crop)
 
     def read_gbuffer(self, crop: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Camera-space (h, w, 4) position and normal, float32; w = 1 on geometry."""
-        return (
-            self._crop(read_float(self.gbuffer.position), crop),
-            self._crop(read_float(self.gbuffer.normal), crop),
-        )
+        """Camera-space (h, w, 4) position and normal, float32; w = 1 on geometry (z ≠ 0),
+        position and normal 0 on sky. The G-buffer holds only z and the octahedral normal:
+        the points are rebuilt from z on the CPU with the shaders' formula, and the normals
+        decoded from the same bits (app/passes/camera_space.py), so they are what the
+        shaders see."""
+        pos, nrm = self.gbuffer.camera_space()
+        return self._crop(pos, crop), self._crop(nrm, crop)
+
+    def io_words_per_pixel(self) -> dict[str, float]:
+        """For each pass of the last frame (the keys of its ``times_ms``, :func:`pass_names`),
+        the mean number of 32-bit words it read plus wrote per output pixel, counted from the
+        formats and the fetches its shader does (each pass module's ``io_words``): the AO
+        passes from the samples per pixel they took, the filter from the taps on the frame.
+        The G-buffer counts its three words written per covered pixel at one layer (no
+        overdraw, clear or vertex fetch). Read back from the targets: call outside timing."""
+        if self.frame is None:
+            raise RuntimeError("render() a frame before counting its IO")
+        z_in, _, _, _, _, _ = self._inputs
+        z_full = read_float(self.gbuffer.z)[..., 0]
+        with np.errstate(invalid="ignore"):
+            covered = float(np.mean(z_full != 0))
+        out = {"gbuffer": GBufferPass.IO_WORDS * covered}
+        if self.half:
+            out["downsample"] = downsample_io_words(self.full_size)
+        z_ao = read_float(z_in)[..., 0]
+        for a in self.frame.algos:
+            ao = self.ao_passes[a]
+            out[f"{a}.ao"] = ao.io_words(z_ao, read_float(ao.spp)[..., 0])
+            out[f"{a}.filter"] = bilateral.io_words(read_float(ao.ao)[..., 1], self.params)
+            if self.half:
+                out[f"{a}.upsample"] = upsample_io_words(z_full)
+        return out
+
+    def floor_steps(self) -> dict[str, tuple]:
+        """For each AO and filter pass of the last frame, ``(run, floor)``: two callables that
+        run the pass again on the same inputs, and its FETCH_ONLY floor (the same fetches and
+        writes without the arithmetic, into targets of its own), for ``aostudio bench
+        --floor``. Neither is timed here; each leaves the caller's framebuffer bound."""
+        if self.frame is None:
+            raise RuntimeError("render() a frame before timing its floors")
+        z, normal, info, scale, px, _ = self._inputs
+        p = self.params
+        out: dict[str, tuple] = {}
+
+        def bound(fn):
+            def call():
+                previous = self.ctx.fbo
+                fn()
+                _rebind(previous)
+
+            return call
+
+        for a in self.frame.algos:
+            ao, filt = self.ao_passes[a], self.filters[a]
+            out[f"{a}.ao"] = (
+                bound(lambda ao=ao: ao.run(z, normal, p, scale, info, px)),
+                bound(lambda ao=ao: ao.run(z, normal, p, scale, info, px, fetch_only=True)),
+            )
+            out[f"{a}.filter"] = (
+                bound(lambda ao=ao, f=filt: f.run(ao.ao, normal, p, info)),
+                bound(lambda ao=ao, f=filt: f.run(ao.ao, normal, p, info, fetch_only=True)),
+            )
+        return out
 
     def image(self, view: str, algo: str = "alchemy") -> np.ndarray:
         """(h, w, 3) uint8 sRGB of one view of the last frame (``full`` keeps the guard);
@@ -338,7 +421,7 @@ class Pipeline:
             view,
             ao_raw=self._output(algo, "raw"),
             ao_filtered=self._output(algo, "filtered"),
-            position=g.position,
+            z=g.z,
             normal=g.normal,
             spp=self._output(algo, "spp"),
             guard=self.guard,

@@ -3,14 +3,21 @@
 // Outputs (A, z_C): A in [0, 1] with the camera-space z packed beside it (0 for sky), so each
 // bilateral tap costs one fetch (as SAO packs its depth key) — and the samples taken at this
 // pixel (the LOD debug view).
+//
+// IO per pixel, in 32-bit words (app/passes/alchemy.py io_words counts them): z_C (1); where
+// samples are taken, n̂ (1, octahedral) and one z per tap (n); written: (A, z) (2) and the
+// samples taken (1). Every point is rebuilt from its pixel and z (lib/depth.glsl).
 #include "lib/depth.glsl"
 #include "lib/frame.glsl"
 #include "lib/noise.glsl"
+#include "lib/normal.glsl"
 #include "lib/alchemy_core.glsl"
 
 // SAMPLES: the paper's s, samples per pixel at full LOD (a one-letter macro would replace
 // every identifier S). MAX_BANDS: LOD bands B; samples per band SPB = ceil(s / B).
 // LOD: 1 = bands chosen per pixel from r′, 0 = every pixel takes s samples.
+// FETCH_ONLY: 1 = the IO floor (aostudio bench --floor): the same fetches at the same taps
+// and the same writes, with the estimator's arithmetic left out (the output is not AO).
 #ifndef SAMPLES
 #define SAMPLES 12
 #endif
@@ -20,12 +27,16 @@
 #ifndef LOD
 #define LOD 1
 #endif
+#ifndef FETCH_ONLY
+#define FETCH_ONLY 0
+#endif
 #define SPB ((SAMPLES + MAX_BANDS - 1) / MAX_BANDS)
 
 // Pixel sizes below are of this frame: the table's "px at 720p" times height/720.
-uniform sampler2D t_position;     // C, P_i: camera-space position, m; w = 1 geometry / 0 sky
-uniform sampler2D t_normal;       // n̂: camera-space unit normal, |n̂| = 1
+uniform sampler2D t_z;            // z_C, z_i: camera-space z (R32F), m; < 0 geometry, 0 sky
+uniform sampler2D t_normal;       // n̂: camera-space unit normal, octahedral (lib/normal.glsl)
 uniform ivec2 u_size_px;          // W×H, target size incl. guard band, px, ≥ 1
+uniform vec4 u_ray;               // pixel ray of position_from_z (lib/depth.glsl), finite
 uniform float u_sigma;            // σ, strength, m (σ = π·u), [0, 10⁶]
 uniform float u_k;                // k, contrast exponent, [0.01, 100]
 uniform float u_beta;             // β, bias as a fraction of the depth d, × d, [0, 1]
@@ -36,22 +47,23 @@ uniform float u_proj_scale;       // proj_scale, px per m at unit distance: H/(2
 uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px, ≥ 0
 uniform float u_r_full_px;        // r′_full: all B bands from here (LOD), px, ≥ 1
 uniform float u_r_max_px;         // r′_max: near-plane clamp of r′, px, ≥ 1
-uniform float u_tau[MAX_BANDS];   // τ: spiral turns for n = min(s, b·SPB) taps, b = 1..B, > 0
+uniform float u_rotation;         // φ₀: a frame's offset added to every pixel's φ, rad, [0, 2π); 0 = none
+// (cos θ′_i, sin θ′_i, α_i) of tap i of the n_b-tap spiral, row (b − 1)·s + i, b = 1..B bands
+// (app/derived.py spiral_taps): unit direction before the pixel's rotation, α_i ∈ (0, 1)
+uniform vec3 u_spiral[MAX_BANDS * SAMPLES];  // spiral taps, rows past n_b unused
 
 layout(location = 0) out vec2 o_ao;
 layout(location = 1) out float o_spp;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 C4 = texelFetch(t_position, px, 0);
-    float d = -C4.z;
-    o_ao = vec2(1.0, C4.w == 0.0 ? 0.0 : C4.z);
+    float z_C = texelFetch(t_z, px, 0).r;
+    o_ao = vec2(1.0, z_C);
     o_spp = 0.0;
-    if (C4.w == 0.0 || !(d > 0.0)) {
-        return;  // sky, or no valid depth: unoccluded
+    if (!(z_C < 0.0)) {
+        return;  // sky (z = 0), or no valid depth: unoccluded
     }
-    vec3 C = C4.xyz;
-    vec3 n_C = texelFetch(t_normal, px, 0).xyz;
+    float d = -z_C;
     // r′ = proj_scale·r/d, clamped near the near plane (the talk's limitation slide).
     float r_px = min(u_proj_scale * u_r / d, u_r_max_px);
     if (!(r_px > 0.0)) {
@@ -68,25 +80,41 @@ void main() {
     int bands = MAX_BANDS;
 #endif
     int n = min(SAMPLES, bands * SPB);
-    float tau = u_tau[bands - 1];
-    float phi = pixel_rotation(px);
+    int row = (bands - 1) * SAMPLES;
+    float phi = pixel_rotation(px) + u_rotation;
+    vec2 rot = vec2(cos(phi), sin(phi));  // the pixel's one sin and cos
+#if FETCH_ONLY
+    float sum = dot(texelFetch(t_normal, px, 0).rg, vec2(1.0));
+#else
+    vec3 n_C = oct_decode(texelFetch(t_normal, px, 0).rg);
+    vec3 C = position_from_z(gl_FragCoord.xy, z_C, u_ray);
     float sum = 0.0;
+#endif
     for (int i = 0; i < SAMPLES; ++i) {
         if (i >= n) {
             break;
         }
-        vec2 offset = alchemy_tap_offset(i, n, tau, phi, r_px);
-        ivec2 Q = ivec2(floor(gl_FragCoord.xy + offset));
+        vec2 q = floor(gl_FragCoord.xy + alchemy_tap_offset(u_spiral[row + i], rot, r_px));
+        ivec2 Q = ivec2(q);
         if (off_frame(Q, u_size_px)) {
             continue;  // unoccluded: the guard band keeps this out of the picture
         }
-        vec4 P = texelFetch(t_position, Q, 0);
-        if (P.w == 0.0) {
+        float z = texelFetch(t_z, Q, 0).r;
+#if FETCH_ONLY
+        sum += z;
+#else
+        if (z == 0.0) {
             continue;  // sky
         }
-        sum += alchemy_term(P.xyz - C, n_C, C.z, u_beta, u_epsilon, u_radius_cutoff, u_r);
+        vec3 v = position_from_z(q + 0.5, z, u_ray) - C;
+        sum += alchemy_term(v, n_C, z_C, u_beta, u_epsilon, u_radius_cutoff, u_r);
+#endif
     }
+#if FETCH_ONLY
+    o_ao.x = sum;
+#else
     float A = mix(1.0, alchemy_resolve(sum, n, u_sigma, u_k), fade);
     o_ao.x = clamp(A, 0.0, 1.0);
+#endif
     o_spp = float(n);
 }

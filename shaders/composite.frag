@@ -32,11 +32,12 @@ const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
 #ifndef LOD_PALETTE
 #define LOD_PALETTE LOD_PALETTE_DEFAULT
 #endif
+#include "lib/normal.glsl"
 
 uniform sampler2D t_ao_raw;        // A_raw: A before the filter, [0, 1]
 uniform sampler2D t_ao_filtered;   // A: A after the bilateral filter, [0, 1]
-uniform sampler2D t_position;      // P: camera-space position, m; w = 0 for sky
-uniform sampler2D t_normal;        // n̂: camera-space unit normal, |n̂| = 1
+uniform sampler2D t_z;             // z: camera-space z (R32F), m; 0 for sky
+uniform sampler2D t_normal;        // n̂: camera-space unit normal, octahedral (lib/normal.glsl)
 uniform sampler2D t_spp;           // spp: samples taken per pixel, [0, s]
 uniform int u_view;                // view: one of the VIEW_* ids above
 uniform ivec2 u_offset_px;         // (g, g): output pixel p reads p + g, px, ≥ 0 (0 for VIEW_FULL)
@@ -74,9 +75,8 @@ vec3 lod_colour(float spp) {
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy) + u_offset_px;
-    vec4 P = texelFetch(t_position, px, 0);
-    bool sky = P.w == 0.0;
-    vec3 n_ws = normalize(u_camera_to_world * texelFetch(t_normal, px, 0).xyz);
+    bool sky = texelFetch(t_z, px, 0).r == 0.0;
+    vec3 n_ws = normalize(u_camera_to_world * oct_decode(texelFetch(t_normal, px, 0).rg));
     float a_raw = texelFetch(t_ao_raw, px, 0).r;
     float a_f = texelFetch(t_ao_filtered, px, 0).r;
     vec3 env = u_albedo * environment(n_ws);

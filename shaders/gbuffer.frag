@@ -1,8 +1,11 @@
 #version 330 core
-// G-buffer: camera-space position (RGBA32F, w = 1 where there is geometry, 0 for sky) and
-// camera-space unit normal (RGBA32F). The AO and filter passes read only these.
+// G-buffer, lean as an engine has it: camera-space z in one R32F channel (< 0 where there is
+// geometry, 0 for sky: the clear value) and the camera-space unit normal, octahedral in one
+// RG16 word (lib/normal.glsl). The AO, filter and resampling passes read only these, and
+// rebuild each point from its pixel and z (lib/depth.glsl's position_from_z).
 #include "lib/depth.glsl"
 #include "lib/finite.glsl"
+#include "lib/normal.glsl"
 
 // NORMALS: 0 = face (geometric, from screen derivatives of the position), 1 = interpolated.
 #ifndef NORMALS
@@ -21,8 +24,6 @@
 #define ALPHA_MASK 0
 #endif
 
-uniform vec2 u_size_px;           // W×H, full target size incl. guard band, px, ≥ 1
-uniform vec4 u_proj_info;         // proj_info: projection terms (lib/depth.glsl), finite
 uniform float u_near;             // n, near plane distance, m, > 0
 uniform float u_far;              // f, far plane distance, m, > n; ≤ 0 = infinite
 uniform sampler2D t_alpha;        // α(uv): base-colour alpha in R, glTF uv space, [0, 1]
@@ -33,8 +34,8 @@ in vec3 v_position_vs;
 in vec3 v_normal_vs;
 in vec2 v_uv;
 
-layout(location = 0) out vec4 o_position_vs;
-layout(location = 1) out vec4 o_normal_vs;
+layout(location = 0) out float o_z;      // z_C, m, < 0 (R32F)
+layout(location = 1) out vec2 o_normal;  // n̂, octahedral (RG16 UNORM)
 
 float stored_z() {
 #if DEPTH_MODE == 0
@@ -78,7 +79,6 @@ void main() {
         n = -n;
     }
 #endif
-    float z = min(stored_z(), -1e-30);
-    o_position_vs = vec4(position_from_z(gl_FragCoord.xy, u_size_px, z, u_proj_info), 1.0);
-    o_normal_vs = vec4(n, 1.0);
+    o_z = min(stored_z(), -1e-30);  // never 0, the sky's value
+    o_normal = oct_encode(n);
 }

@@ -9,14 +9,23 @@
 // G-buffer), relative to p's depth d, as in bilateral.frag. When every w_d is 0 (p lies on a
 // surface that none of the four saw), p takes the value of the 3×3 neighbour whose point is
 // closest to its tangent plane. u_mode = 1 always takes that one value (no blend: for the
-// samples-per-pixel view). Convex weights: values in [0, 1] stay in [0, 1].
+// samples-per-pixel view). Convex weights: values in [0, 1] stay in [0, 1]. Points are rebuilt
+// from their pixel and z (lib/depth.glsl).
+//
+// IO per full-resolution pixel, in 32-bit words: z (1); on geometry n̂ (1) and, for each of the
+// 2×2, z (1) and the value (2); written: (value, z) (2). A pixel that falls back reads 10 more
+// z and one more value.
+#include "lib/depth.glsl"
 #include "lib/finite.glsl"
+#include "lib/normal.glsl"
 
 uniform sampler2D t_value;       // a(q): half-resolution value in .r (A in [0, 1], or spp ≥ 0)
-uniform sampler2D t_position_lo; // P_q: half-resolution camera-space position, m; w = 0 sky
-uniform sampler2D t_position;    // C: full-resolution camera-space position, m; w = 0 sky
-uniform sampler2D t_normal;      // n̂_C: full-resolution camera-space unit normal, |n̂| = 1
+uniform sampler2D t_z_lo;        // z_q: half-resolution camera-space z (R32F), m; 0 for sky
+uniform sampler2D t_z;           // z_C: full-resolution camera-space z (R32F), m; 0 for sky
+uniform sampler2D t_normal;      // n̂_C: full-resolution normal, octahedral (lib/normal.glsl)
 uniform ivec2 u_lo_size_px;      // ⌈W/2⌉×⌈H/2⌉, half-resolution size, px, ≥ 1
+uniform vec4 u_lo_ray;           // pixel ray of the half-resolution frame (lib/depth.glsl)
+uniform vec4 u_ray;              // pixel ray of the full-resolution frame (lib/depth.glsl)
 uniform float u_edge_sharpness;  // E, the filter's edge sharpness, [0, 100]
 uniform float u_sky_value;       // a on sky pixels: 1 for A, 0 for samples per pixel
 uniform int u_mode;              // mode: 0 = joint bilateral blend, 1 = nearest plane only
@@ -24,23 +33,24 @@ uniform int u_mode;              // mode: 0 = joint bilateral blend, 1 = nearest
 out vec2 o_value;  // (value, full-resolution camera-space z; 0 for sky)
 
 float plane_distance(ivec2 q, vec3 C, vec3 n_C, float inv_d) {
-    vec4 P = texelFetch(t_position_lo, q, 0);
-    if (P.w == 0.0 || !finite_in_front(P.z)) {
+    float z = texelFetch(t_z_lo, q, 0).r;
+    if (!finite_in_front(z)) {
         return FINITE_MAX;  // sky, or a z that is NaN/Inf: never a match
     }
-    float t = abs(dot(n_C, P.xyz - C)) * inv_d;
+    vec3 P = position_from_z(vec2(q) + 0.5, z, u_lo_ray);
+    float t = abs(dot(n_C, P - C)) * inv_d;
     return finite_or(t, FINITE_MAX);  // NaN (a NaN normal) → no match
 }
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 C4 = texelFetch(t_position, px, 0);
-    if (C4.w == 0.0 || !finite_in_front(C4.z)) {
+    float z_C = texelFetch(t_z, px, 0).r;
+    if (!finite_in_front(z_C)) {
         o_value = vec2(u_sky_value, 0.0);
         return;
     }
-    vec3 C = C4.xyz;
-    vec3 n_C = texelFetch(t_normal, px, 0).xyz;
+    vec3 C = position_from_z(gl_FragCoord.xy, z_C, u_ray);
+    vec3 n_C = oct_decode(texelFetch(t_normal, px, 0).rg);
     float inv_d = 1.0 / max(-C.z, 1e-30);
     ivec2 hi = u_lo_size_px - 1;
     // p's centre in half-resolution pixel units; the 2×2 neighbours and bilinear weights.

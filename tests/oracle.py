@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.derived import band_sample_counts, spiral_turns
+from app.derived import band_sample_counts, spiral_taps
+from app.passes.camera_space import pixel_ray
+from app.passes.camera_space import position_from_z as _position_from_z
 
 f32 = np.float32
 AMBIGUOUS_PX = 1e-3
@@ -19,9 +21,21 @@ TWO_PI = f32(6.28318530717958647692)
 
 
 def rotation(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """φ = 10·(((3x) XOR (y + x·y)) & 1023), as lib/alchemy_core.glsl."""
+    """φ = 10·(((3x) XOR (y + x·y)) & 1023), as lib/noise.glsl."""
     h = ((3 * x) ^ (y + x * y)) & 1023
     return f32(10.0) * h.astype(f32)
+
+
+def tap_offsets(taps: np.ndarray, phi: np.ndarray, r_px: np.ndarray) -> np.ndarray:
+    """lib/alchemy_core.glsl's alchemy_tap_offset over arrays, float32: (m, 2) offsets in px
+    of the (m, 3) spiral rows (cos θ′, sin θ′, α) rotated by the pixels' φ (m,), radius
+    max(0.75, α·r′)."""
+    phi = phi.astype(np.float64)
+    c, s = np.cos(phi).astype(f32), np.sin(phi).astype(f32)
+    dx = c * taps[:, 0] - s * taps[:, 1]
+    dy = s * taps[:, 0] + c * taps[:, 1]
+    radius = np.maximum(f32(0.75), taps[:, 2] * r_px)
+    return (radius[:, None] * np.stack([dx, dy], 1)).astype(f32)
 
 
 def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float, px_scale=1.0):
@@ -56,7 +70,7 @@ def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float,
     else:
         bands = np.full(h * w, B)
     n = np.array(counts)[bands - 1]
-    tau = np.array([spiral_turns(c) for c in counts], f32)[bands - 1]
+    spiral = spiral_taps(params["s"], B)
     phi = rotation(xs, ys)
     S = np.stack([xs, ys], 1).astype(f32) + f32(0.5)
     total = np.zeros(h * w, f32)
@@ -65,12 +79,7 @@ def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float,
         m = valid & (i < n)
         if not m.any():
             break
-        alpha = (f32(i) + f32(0.5)) / n[m].astype(f32)
-        theta = TWO_PI * tau[m] * alpha + phi[m]
-        radius = np.maximum(f32(0.75), alpha * r_px[m])
-        off = radius[:, None] * np.stack(
-            [np.cos(theta.astype(np.float64)), np.sin(theta.astype(np.float64))], 1
-        ).astype(f32)
+        off = tap_offsets(spiral[(bands[m] - 1) * params["s"] + i], phi[m], r_px[m])
         q = S[m] + off
         frac = q - np.floor(q)
         amb = np.any((frac < AMBIGUOUS_PX) | (frac > 1 - AMBIGUOUS_PX), axis=1)
@@ -108,11 +117,10 @@ def gauss(radius: int) -> np.ndarray:
 
 
 def position_from_z(xs, ys, z, size, proj_info) -> np.ndarray:
-    """lib/depth.glsl's reconstruction at pixel centres, float32."""
-    p00, p11, p20, p21 = (f32(v) for v in proj_info)
-    ndc_x = f32(2) * (xs.astype(f32) + f32(0.5)) / f32(size[0]) - f32(1)
-    ndc_y = f32(2) * (ys.astype(f32) + f32(0.5)) / f32(size[1]) - f32(1)
-    return np.stack([-z * (ndc_x + p20) / p00, -z * (ndc_y + p21) / p11, z], -1).astype(f32)
+    """lib/depth.glsl's reconstruction at the centres of pixels (xs, ys), float32, with the
+    shaders' pixel ray (app/passes/camera_space.py)."""
+    S = np.stack([np.asarray(xs, f32) + f32(0.5), np.asarray(ys, f32) + f32(0.5)], -1)
+    return _position_from_z(S, np.asarray(z, f32), pixel_ray(proj_info, size))
 
 
 def bilateral_axis(ao, position, normal, params, axis, proj_info) -> np.ndarray:

@@ -131,7 +131,7 @@ def test_bilateral_keeps_a_depth_step_sharp_and_smooths_a_plane(make_pipeline):
     pipe.alchemy.ao.write(np.stack([pattern, z], -1)[::-1].tobytes())
     info = proj_info(pipe.frame.proj)
     g = pipe.gbuffer
-    pipe.bilateral.run(pipe.alchemy.ao, g.position, g.normal, params, info)
+    pipe.bilateral.run(pipe.alchemy.ao, g.normal, params, info)
     out = pipe.read_ao("filtered", crop=False)
     floor = (pos[..., 3] != 0) & ~slab
     # No bleeding across the 1 m step: slab stays 0, floor next to it gets no slab darkness.
@@ -198,3 +198,27 @@ def test_16_bit_depth_without_bias_self_shadows_and_bias_fixes_it(make_pipeline)
     assert mean0 > 0.002 and worst0 > 0.05, "β = 0 at 16-bit depth must show self-occlusion"
     mean1, worst1 = plane_error(1e-4)
     assert worst1 < 1e-3
+
+
+@pytest.mark.parametrize("s,bands", [(12, 3), (16, 2), (9, 1), (96, 8)])
+def test_rotated_spiral_taps_are_the_spiral(s, bands):
+    """alchemy.frag rotates the precomputed taps (app/derived.py spiral_taps) by the pixel's φ
+    with one sin and cos: tap i of n then lies at max(0.75, α_i·r′)·(cos θ_i, sin θ_i),
+    θ_i = 2π·τ_n·α_i + φ (docs/algorithms.md §1), to float32 round-off: within 2e-4 px at
+    r′ = 256 px for every φ the hash gives. (The earlier per-tap cos(θ_i) of a float32 θ_i
+    near 10⁴ rad was off by up to ulp(θ)/2 = 4.9e-4 rad, 0.12 px at that radius.)"""
+    from app.derived import band_sample_counts, spiral_taps, spiral_turns
+
+    taps = spiral_taps(s, bands)
+    assert taps.shape == (bands * s, 3) and taps.dtype == np.float32
+    phi = oracle.rotation(np.arange(64)[:, None], np.arange(64)[None, :]).ravel()
+    assert len(np.unique(phi)) > 500
+    r_px = np.full(len(phi), 256.0, np.float32)
+    for b, n in enumerate(band_sample_counts(s, bands)):
+        assert not taps[b * s + n : (b + 1) * s].any(), "rows past n_b are unused"
+        for i in range(n):
+            got = oracle.tap_offsets(np.repeat(taps[b * s + i][None], len(phi), 0), phi, r_px)
+            alpha = (i + 0.5) / n
+            theta = 2 * np.pi * spiral_turns(n) * alpha + phi.astype(np.float64)
+            want = max(0.75, alpha * 256.0) * np.stack([np.cos(theta), np.sin(theta)], 1)
+            assert np.abs(got - want).max() < 2e-4, (n, i)

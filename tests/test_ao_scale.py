@@ -12,7 +12,7 @@ from app.analysis.metrics import rmse
 from app.analysis.reference import reference_for
 from app.params import ParamError, Params, scene_defaults
 from app.passes.gbuffer import proj_info
-from app.passes.targets import read_float
+from app.passes.targets import read_float, read_normal
 from app.passes.upsample import half_proj_info, half_size
 from app.pipeline import ALGOS, pass_names
 from app.scene import load_scene
@@ -33,12 +33,16 @@ def position_from_z(x, y, z, size, info):
     return np.stack([-z * (ndc_x + info[2]) / info[0], -z * (ndc_y + info[3]) / info[1], z], -1)
 
 
-def downsample_oracle(pos, nrm, info_half):
-    """numpy model of downsample.frag: (H/2, W/2, 4) position and normal, GL rows."""
+def downsample_oracle(pos, nrm, enc, info_half):
+    """numpy model of downsample.frag, GL rows: the half-resolution (H/2, W/2) z, the copied
+    stored normal values (H/2, W/2, 2) and where the point was moved onto the pixel's ray.
+    ``pos``, ``nrm``: the full-resolution points and decoded normals the shaders see;
+    ``enc``: the full-resolution stored normal values."""
     fh, fw = pos.shape[:2]
     hw, hh = half_size((fw, fh))
-    out_p = np.zeros((hh, hw, 4))
-    out_n = np.zeros((hh, hw, 4))
+    out_z = np.zeros((hh, hw))
+    out_e = np.zeros((hh, hw, 2), np.float32)
+    moved = np.zeros((hh, hw), bool)
     for j in range(hh):
         for i in range(hw):
             nearest = (i + j) % 2 == 0
@@ -53,16 +57,16 @@ def downsample_oracle(pos, nrm, info_half):
                         best, best_d = (y, x), d
             if best is None:
                 y, x = min(2 * j, fh - 1), min(2 * i, fw - 1)
-                out_p[j, i], out_n[j, i] = pos[y, x], nrm[y, x]
+                out_z[j, i], out_e[j, i] = pos[y, x, 2], enc[y, x]
                 continue
             P, n = pos[best].astype(np.float64), nrm[best].astype(np.float64)
             ray = position_from_z(i + 0.5, j + 0.5, -1.0, (hw, hh), info_half)
             t = n[:3] @ P[:3] / (n[:3] @ ray)
-            out_p[j, i] = P
+            out_z[j, i] = P[2]
             if t > 0 and abs(t + P[2]) <= 0.1 * -P[2]:
-                out_p[j, i, :3] = t * ray
-            out_n[j, i] = n
-    return out_p, out_n
+                out_z[j, i], moved[j, i] = -t, True
+            out_e[j, i] = enc[best]
+    return out_z, out_e, moved
 
 
 def upsample_oracle(value_lo, pos_lo, pos, nrm, edge_sharpness):
@@ -140,18 +144,15 @@ def test_half_gbuffer_copy_and_upsample_match_their_oracles(make_pipeline, size)
     assert pipe.ao_size == half_size(full) == pipe.alchemy.size == pipe.bilateral.size
     pos, nrm = (a[::-1] for a in pipe.read_gbuffer())  # GL rows
     info_half = half_proj_info(proj_info(info.proj), full)
-    want_p, want_n = downsample_oracle(pos, nrm, info_half)
-    got_p = read_float(pipe.downsample.position)
-    got_n = read_float(pipe.downsample.normal)
-    np.testing.assert_array_equal(got_n, want_n.astype(np.float32))
-    np.testing.assert_allclose(got_p, want_p, rtol=2e-5, atol=1e-6)
-    # Most copied points sit on their half-resolution pixel's centre ray (the rest: grazing).
-    hh, hw = got_p.shape[:2]
-    xs, ys = np.meshgrid(np.arange(hw) + 0.5, np.arange(hh) + 0.5)
-    on_ray = position_from_z(xs, ys, got_p[..., 2].astype(np.float64), (hw, hh), info_half)
-    geo = got_p[..., 3] != 0
-    err = np.abs(on_ray - got_p[..., :3]).max(-1)[geo] / -got_p[..., 2][geo]
-    assert geo.mean() > 0.5 and (err < 1e-5).mean() > 0.95
+    want_z, want_e, moved = downsample_oracle(pos, nrm, read_normal(pipe.gbuffer.normal), info_half)
+    got_z = read_float(pipe.downsample.z)[..., 0]
+    np.testing.assert_array_equal(read_normal(pipe.downsample.normal), want_e)
+    np.testing.assert_allclose(got_z, want_z, rtol=2e-5, atol=1e-6)
+    # Most copied points were slid onto their half-resolution pixel's centre ray (the rest:
+    # grazing, their own z kept).
+    geo = got_z != 0
+    assert geo.mean() > 0.5 and moved[geo].mean() > 0.95
+    got_p, got_n = pipe.downsample.camera_space()
 
     # The Alchemy shader on the copy, with r′ per metre and the px radii halved.
     raw_lo = read_float(pipe.alchemy.ao)[..., 0]
@@ -187,8 +188,13 @@ def test_flat_plane_stays_one_at_half_resolution(make_pipeline, size):
         for which in ("raw", "filtered"):
             got = pipe.read_ao(which, algo=a)
             assert got.shape == (size[1], size[0])
-            # VO's line integrals leave ≈1e-5 at full resolution too.
-            assert np.abs(1.0 - got).max() < 2e-5, f"{a} {which}: min A = {got.min()}"
+            # Alchemy and HBAO give 1 to rounding. VO's tangent-plane calibration meets the
+            # view rays at grazing angles, where the crossing moves with n̂: with the 16-bit
+            # octahedral normal (within 2e-5) it leaves up to 8e-5 at full resolution and
+            # 6e-4 here, the copy's points slid along that normal's plane (measured at 160×90;
+            # with float32 normals both were 1e-5).
+            tol = 1e-3 if a == "vo" else 2e-5
+            assert np.abs(1.0 - got).max() < tol, f"{a} {which}: min A = {got.min()}"
         for view in ("raw", "filtered", "lit", "full"):
             assert pipe.image(view, algo=a).shape[2] == 3
     assert pipe.read_spp().shape == (size[1], size[0])

@@ -11,9 +11,10 @@ import pytest
 from app import ROOT, SHADER_DIR, views
 from app.gl import shader_source
 from app.params import MAX_BANDS
-from app.passes import composite
+from app.passes import camera_space, composite
+from app.passes.camera_space import write_camera_space
 from app.passes.composite import CompositePass
-from app.passes.targets import float_texture
+from app.passes.targets import float_texture, normal_texture
 
 SHADERS = sorted(
     p.relative_to(SHADER_DIR).as_posix()
@@ -83,16 +84,16 @@ def test_lod_view_shows_the_python_palette(ctx, programs):
     bands = len(composite.LOD_PALETTE)
     params = {"s": 2 * bands, "max_bands": bands, "albedo": 1.0}  # 2 samples per band
     size = (bands, 1)
-    position = np.zeros((1, bands, 4), np.float32)
-    position[..., 2:] = (-1.0, 1.0)  # geometry at z = −1 everywhere
-    normal = np.zeros((1, bands, 4), np.float32)
-    normal[..., 2] = 1.0
+    z = np.full((1, bands, 1), -1.0, np.float32)  # geometry at z = −1 everywhere
     spp = (2.0 * np.arange(1, bands + 1, dtype=np.float32)).reshape(1, bands, 1)
     ones = np.ones((1, bands, 2), np.float32)
     textures = {}
-    for name, data in (("pos", position), ("nrm", normal), ("spp", spp), ("ao", ones)):
+    for name, data in (("z", z), ("spp", spp), ("ao", ones)):
         textures[name] = float_texture(ctx, size, data.shape[-1])
         textures[name].write(data.tobytes())
+    textures["nrm"] = normal_texture(ctx, size)
+    normal = np.tile(np.array([0.0, 0.0, 1.0], np.float32), (1, bands, 1))
+    write_camera_space(textures["z"], textures["nrm"], np.repeat(z, 3, -1), normal)
     previous = ctx.fbo
     cp = CompositePass(ctx, programs)
     try:
@@ -100,7 +101,7 @@ def test_lod_view_shows_the_python_palette(ctx, programs):
             "lod",
             ao_raw=textures["ao"],
             ao_filtered=textures["ao"],
-            position=textures["pos"],
+            z=textures["z"],
             normal=textures["nrm"],
             spp=textures["spp"],
             guard=0,
@@ -159,3 +160,45 @@ def test_citations_name_the_doc():
         body = f.read_text(encoding="utf-8")
         for m in re.finditer("§", body):
             assert body[: m.start()].endswith("docs/algorithms.md "), f"{f}: docs/algorithms.md §n"
+
+
+# --- the lean G-buffer: octahedral normals and points rebuilt from z, shared with Python -----
+
+
+def test_octahedral_normals_round_trip_within_the_16_bit_step():
+    """lib/normal.glsl and app/passes/camera_space.py: a unit normal stored as two 16-bit
+    values comes back within 6e-5 per component (the step is 1/32767; measured: median 1.8e-5,
+    max 5.6e-5), the axes exactly, both hemispheres."""
+    rng = np.random.default_rng(7)
+    n = rng.normal(size=(20000, 3))
+    axes = np.array([(0, 0, 1), (0, 0, -1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0)])
+    n = np.concatenate([axes, n / np.linalg.norm(n, axis=1, keepdims=True)]).astype(np.float32)
+    stored = np.round(camera_space.oct_encode(n) * 65535.0).astype(np.uint16)
+    back = camera_space.oct_decode(stored.astype(np.float32) / np.float32(65535.0))
+    err = np.abs(back - n).max(1)
+    assert err.max() < 6e-5, err.max()
+    assert err[: len(axes)].max() < 1e-6, "the axes and f = 0 are exact"
+    assert (n[:, 2] < 0).sum() > 5000, "the lower hemisphere is covered too"
+
+
+def test_gbuffer_stores_z_and_the_normal_the_shaders_rebuild(make_pipeline):
+    """gbuffer.frag writes z (R32F, 0 on sky) and the octahedral normal (RG16); the points
+    read_gbuffer rebuilds from z lie on the plane that was drawn, its normals within the 16-bit
+    step of the plane's."""
+    from app.params import Params
+    from app.synthetic import flat_plane
+
+    scene, cam = flat_plane()
+    pipe = make_pipeline(scene, (160, 90), Params({"r": 0.5}))
+    pipe.render(cam)
+    assert pipe.gbuffer.z.components == 1 and pipe.gbuffer.z.dtype == "f4"
+    assert pipe.gbuffer.normal.components == 2 and pipe.gbuffer.normal.dtype == "nu2"
+    pos, nrm = pipe.read_gbuffer()
+    geo = pos[..., 3] != 0
+    assert geo.mean() > 0.3
+    assert np.all(pos[~geo] == 0) and np.all(nrm[~geo] == 0)
+    inv = np.linalg.inv(pipe.frame.view)
+    world = pos[..., :3][geo] @ inv[:3, :3].T + inv[:3, 3]
+    assert np.abs(world[:, 1]).max() < 1e-6 * np.abs(pos[..., 2][geo]).max() * 10
+    n_world = nrm[..., :3][geo] @ inv[:3, :3].T
+    assert np.abs(n_world - [0, 1, 0]).max() < 6e-5

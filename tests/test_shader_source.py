@@ -95,8 +95,8 @@ def test_missing_file_and_version_rules():
 
 def test_real_shaders_declare_their_uniforms():
     src = shader_source.load("alchemy.frag")
-    assert {"u_sigma", "u_k", "u_beta", "u_epsilon", "u_r", "u_tau"} <= src.uniforms
-    assert {"SAMPLES", "MAX_BANDS", "LOD"} <= src.overridable
+    assert {"u_sigma", "u_k", "u_beta", "u_epsilon", "u_r", "u_spiral", "u_ray"} <= src.uniforms
+    assert {"SAMPLES", "MAX_BANDS", "LOD", "FETCH_ONLY"} <= src.overridable
 
 
 ALCHEMY_SETS = [
@@ -110,13 +110,30 @@ ALCHEMY_SETS = [
 def test_alchemy_compiles_for_every_define_set(programs, params):
     prog = programs.get("fullscreen.vert", "alchemy.frag", alchemy.defines(params))
     prog.set(alchemy.uniforms(params, 600.0, (64, 32)))
+    # and the spiral table fills the shader's array exactly (B·s rows)
+    assert prog.program["u_spiral"].array_length == params.s * params.max_bands
 
 
 @pytest.mark.parametrize("radius", range(0, 9))
-def test_bilateral_compiles_for_every_radius(programs, radius):
-    params = Params({"filter_radius": radius})
+@pytest.mark.parametrize("normals", [False, True])
+def test_bilateral_compiles_for_every_radius(programs, radius, normals):
+    params = Params({"filter_radius": radius, "filter_normals": normals})
     prog = programs.get("fullscreen.vert", "bilateral.frag", bilateral.defines(params))
     prog.set(bilateral.uniforms(params, (64, 32), (1, 0), (1.0, 1.0, 0.0, 0.0)))
+    # w_n is a define: with it off the shader reads no tap normals at all
+    src = shader_source.load("bilateral.frag", bilateral.defines(params)).text
+    assert ("#define FILTER_NORMALS 1" in src) is normals
+
+
+@pytest.mark.parametrize(
+    "fragment", ["alchemy.frag", "vo.frag", "hbao.frag", "bilateral.frag"], ids=str
+)
+def test_fetch_only_floors_compile(programs, fragment):
+    """aostudio bench --floor's FETCH_ONLY variants of the AO passes and the filter."""
+    prog = programs.get("fullscreen.vert", fragment, {"FETCH_ONLY": 1})
+    # the floor still reads the normal, and the taps' z (or the AO texels)
+    assert "t_normal" in prog.program
+    assert ("t_ao" if fragment == "bilateral.frag" else "t_z") in prog.program
 
 
 @pytest.mark.parametrize(

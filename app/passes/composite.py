@@ -74,29 +74,30 @@ class CompositePass:
         *,
         ao_raw,
         ao_filtered,
-        position,
+        z,
         normal,
         spp,
         guard: int,
         camera_to_world: np.ndarray,
         params,
     ) -> np.ndarray:
-        """(h, w, 3) uint8 sRGB image, row 0 = top. ``full`` keeps the guard band."""
-        full_w, full_h = position.size
+        """(h, w, 3) uint8 sRGB image, row 0 = top. ``full`` keeps the guard band. ``z`` and
+        ``normal``: the G-buffer's targets (R32F z, 0 for sky; RG16 octahedral normal)."""
+        full_w, full_h = z.size
         if view == "full":
             size, offset = (full_w, full_h), 0
         else:
             size, offset = (full_w - 2 * guard, full_h - 2 * guard), guard
         tex, fbo = self._target(size)
         prog = self.programs.get("fullscreen.vert", "composite.frag", defines())
-        for unit, t in enumerate((ao_raw, ao_filtered, position, normal, spp)):
+        for unit, t in enumerate((ao_raw, ao_filtered, z, normal, spp)):
             t.use(unit)
         spb = samples_per_band(params["s"], params["max_bands"])
         prog.set(
             {
                 "t_ao_raw": 0,
                 "t_ao_filtered": 1,
-                "t_position": 2,
+                "t_z": 2,
                 "t_normal": 3,
                 "t_spp": 4,
                 "u_view": VIEWS[view],

@@ -1,4 +1,11 @@
-"""G-buffer pass: the scene's GPU mirror and the camera-space position/normal targets."""
+"""G-buffer pass: the scene's GPU mirror and the lean targets an engine has: camera-space z
+(R32F, 0 for sky) and the camera-space normal, octahedral in one RG16 word.
+
+Every shader rebuilds a pixel's camera-space point from its z with ``position_from_z``
+(shaders/lib/depth.glsl); app/passes/camera_space.py has the same formula and the normal's
+decoding on the CPU, so the analysis code (``Pipeline.read_gbuffer``, the ray-traced reference,
+the oracles) sees the points and normals the shaders see.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +15,8 @@ import moderngl
 import numpy as np
 
 from app.gl.programs import ProgramCache
-from app.passes.targets import float_texture
+from app.passes.camera_space import camera_space, write_camera_space
+from app.passes.targets import float_texture, normal_texture, read_float, read_normal
 
 NORMALS = {"face": 0, "interpolated": 1}
 DEPTH_MODES = {"z32f": 0, "d32f": 1, "d24": 2, "d16": 3}
@@ -91,23 +99,43 @@ class SceneBuffers:
 
 
 class GBufferPass:
-    """Outputs ``position`` and ``normal``: (W, H) RGBA32F camera-space, w = 1 on geometry."""
+    """Outputs ``z`` (R32F camera-space z, < 0 on geometry, 0 for sky) and ``normal``
+    (RG16 octahedral camera-space unit normal), (W, H); the depth test uses ``depth``."""
+
+    # 32-bit words written per covered pixel at one layer of geometry: z, the normal, the
+    # depth attachment (D24). The clear, overdraw and vertex fetches are not counted.
+    IO_WORDS = 3
 
     def __init__(self, ctx: moderngl.Context, programs: ProgramCache):
         self.ctx = ctx
         self.programs = programs
         self.size = (0, 0)
-        self.position = self.normal = self.depth = self.fbo = None
+        self.z = self.normal = self.depth = self.fbo = None
+        self.proj_info: tuple[float, float, float, float] | None = None  # of the last run
 
     def resize(self, size: tuple[int, int]) -> None:
         if size == self.size:
             return
         self.release()
         self.size = size
-        self.position = float_texture(self.ctx, size, 4)
-        self.normal = float_texture(self.ctx, size, 4)
+        self.z = float_texture(self.ctx, size, 1)
+        self.normal = normal_texture(self.ctx, size)
         self.depth = self.ctx.depth_texture(size)
-        self.fbo = self.ctx.framebuffer([self.position, self.normal], self.depth)
+        self.fbo = self.ctx.framebuffer([self.z, self.normal], self.depth)
+
+    def camera_space(self) -> tuple[np.ndarray, np.ndarray]:
+        """(H, W, 4) float32 camera-space position and normal, GL rows, rebuilt on the CPU
+        from the stored z and normal bits as the shaders rebuild them; w = 1 where z ≠ 0
+        (geometry), 0 for sky. Needs a ``run`` first (its projection)."""
+        if self.proj_info is None:
+            raise RuntimeError("run the G-buffer before reading camera-space points")
+        return camera_space(read_float(self.z)[..., 0], read_normal(self.normal), self.proj_info)
+
+    def write_camera_space(self, position: np.ndarray, normal: np.ndarray) -> None:
+        """Store (H, W, ≥3) camera-space points and normals, GL rows: z from ``position``
+        (sky where w = 0, if there is a w), the normal encoded; for tests that need a
+        G-buffer the rasteriser would not draw. x and y are not stored: they follow from z."""
+        write_camera_space(self.z, self.normal, position, normal)
 
     def run(
         self,
@@ -122,13 +150,12 @@ class GBufferPass:
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.CULL_FACE)
+        self.proj_info = proj_info(proj)
         common = {
             "u_view": view.T.astype(np.float32),
             "u_proj": proj.T.astype(np.float32),
             # inverse-transpose for normals, uploaded column-major: inv(V3)ᵀ transposed.
             "u_normal_matrix": np.linalg.inv(view[:3, :3]).astype(np.float32),
-            "u_size_px": tuple(float(x) for x in self.size),
-            "u_proj_info": proj_info(proj),
             "u_near": float(near),
             "u_far": float(far) if np.isfinite(far) else -1.0,
         }
@@ -152,10 +179,10 @@ class GBufferPass:
         self.ctx.disable(moderngl.DEPTH_TEST)
 
     def release(self) -> None:
-        for obj in (self.fbo, self.position, self.normal, self.depth):
+        for obj in (self.fbo, self.z, self.normal, self.depth):
             if obj is not None:
                 obj.release()
-        self.position = self.normal = self.depth = self.fbo = None
+        self.z = self.normal = self.depth = self.fbo = None
         self.size = (0, 0)
 
 

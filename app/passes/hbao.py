@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from app.passes.camera_space import pixel_ray
 from app.passes.targets import AOPass
 
 
@@ -16,7 +19,12 @@ def defines(params) -> dict:
 
 
 def uniforms(
-    params, proj_scale: float, size: tuple[int, int], proj_info, px_scale: float = 1.0
+    params,
+    proj_scale: float,
+    size: tuple[int, int],
+    proj_info,
+    px_scale: float = 1.0,
+    rotation: float = 0.0,
 ) -> dict:
     """Every uniform of hbao.frag from the parameter table, in one place. ``px_scale`` =
     output height / 720 converts the table's "px at 720p" radius to this frame's pixels."""
@@ -24,6 +32,7 @@ def uniforms(
     return {
         "u_size_px": tuple(size),
         "u_proj_info": tuple(proj_info),
+        "u_ray": pixel_ray(proj_info, size),
         "u_proj_scale": float(proj_scale),
         "u_R": R,
         "u_inv_R2": 1.0 / (R * R),
@@ -31,16 +40,29 @@ def uniforms(
         "u_attenuation": float(params["hbao_attenuation"]),
         "u_contrast": float(params["hbao_contrast"]),
         "u_max_radius_px": float(params["hbao_max_radius_px"]) * px_scale,
+        "u_rotation": float(rotation),  # φ₀ (rad): a frame's offset (Pipeline.render)
     }
+
+
+def io_words(z: np.ndarray, spp: np.ndarray) -> float:
+    """Mean 32-bit words read and written per pixel by hbao.frag, from its input z and its
+    samples-per-pixel output: z_C (1) everywhere; where it marches (spp > 0) the octahedral n̂
+    (1) and one z per step (spp); writes (A, z) and spp (3). Steps off the frame are counted
+    though not fetched (only in the guard band's edge)."""
+    spp = np.asarray(spp, np.float64)
+    return float(np.mean(1.0 + (spp > 0) + spp + 3.0))
 
 
 class HBAOPass(AOPass):
     """HBAO (docs/algorithms.md §4): ``ao`` = (A, z), ``spp`` = samples marched."""
 
     fragment = "hbao.frag"
+    rotation = 0.0  # φ₀ (rad), added to every pixel's rotation: a frame's offset (Pipeline.render)
 
     def defines(self, params) -> dict:
         return defines(params)
 
     def uniforms(self, params, proj_scale: float, proj_info, px_scale: float) -> dict:
-        return uniforms(params, proj_scale, self.size, proj_info, px_scale)
+        return uniforms(params, proj_scale, self.size, proj_info, px_scale, rotation=self.rotation)
+
+    io_words = staticmethod(io_words)

@@ -3,8 +3,8 @@ upsample of the half-resolution AO back to full resolution.
 
 - :class:`DownsamplePass` (``shaders/downsample.frag``): one full-resolution texel per 2×2
   block, nearest and farthest on a checkerboard; its normal copied, its point slid along its
-  tangent plane onto the half-resolution pixel's centre ray (``position``, ``normal``:
-  RGBA32F at :func:`half_size`).
+  tangent plane onto the half-resolution pixel's centre ray (``z``: R32F, ``normal``: RG16
+  octahedral, at :func:`half_size`: the G-buffer's own layout).
 - :class:`UpsamplePass` (``shaders/upsample.frag``): joint bilateral upsample of a
   half-resolution value (its ``.r``) with the full-resolution G-buffer: bilinear weights times
   the bilateral filter's plane weight; RG32F outputs (value, full-resolution z) like the AO and
@@ -19,9 +19,17 @@ mapping (lib/depth.glsl) holds at half resolution unchanged.
 from __future__ import annotations
 
 import moderngl
+import numpy as np
 
 from app.gl.programs import ProgramCache
-from app.passes.targets import FullscreenPass, float_texture
+from app.passes.camera_space import camera_space, pixel_ray
+from app.passes.targets import (
+    FullscreenPass,
+    float_texture,
+    normal_texture,
+    read_float,
+    read_normal,
+)
 
 
 def half_size(full: tuple[int, int]) -> tuple[int, int]:
@@ -41,47 +49,79 @@ def half_proj_info(info, full: tuple[int, int]) -> tuple[float, float, float, fl
     return (p00 / a, p11 / b, (p20 + a - 1.0) / a, (p21 + b - 1.0) / b)
 
 
+def downsample_io_words(full: tuple[int, int]) -> float:
+    """Mean 32-bit words per half-resolution pixel of downsample.frag for a full frame of
+    ``full`` (W, H): the z of each full-resolution texel of its 2×2 block on the frame (4, fewer
+    past an odd edge), the chosen normal (1), and the z and normal written (2)."""
+    hw, hh = half_size(full)
+    cols = np.minimum(2, full[0] - 2 * np.arange(hw))
+    rows = np.minimum(2, full[1] - 2 * np.arange(hh))
+    return float(np.mean(rows[:, None] * cols[None, :]) + 3.0)
+
+
+def upsample_io_words(z: np.ndarray) -> float:
+    """Mean 32-bit words per full-resolution pixel of upsample.frag (blend mode) from the
+    full-resolution z: z (1) everywhere; on geometry n̂ (1) and z (1) and the value (2) of each
+    of the 2×2; written (value, z) (2). The fallback's 10 more z and 1 more value on pixels
+    that no neighbour matched are not counted (a bound from below)."""
+    z = np.asarray(z)
+    with np.errstate(invalid="ignore"):
+        geometry = (z < 0) & np.isfinite(z)
+    return float(np.mean(3.0 + geometry * 13.0))
+
+
 class DownsamplePass:
-    """Outputs ``position`` and ``normal`` (RGBA32F, half size): the checkerboard copy."""
+    """Outputs ``z`` (R32F) and ``normal`` (RG16 octahedral), half size: the checkerboard
+    copy, in the G-buffer's layout."""
 
     def __init__(self, ctx: moderngl.Context, programs: ProgramCache):
         self.ctx = ctx
         self.programs = programs
         self.quad = FullscreenPass(ctx)
         self.size = (0, 0)
-        self.position = self.normal = self.fbo = None
+        self.z = self.normal = self.fbo = None
+        self.proj_info: tuple[float, float, float, float] | None = None  # of the last run
 
     def resize(self, size: tuple[int, int]) -> None:
         if size == self.size:
             return
         self.release()
         self.size = size
-        self.position = float_texture(self.ctx, size, 4)
-        self.normal = float_texture(self.ctx, size, 4)
-        self.fbo = self.ctx.framebuffer([self.position, self.normal])
+        self.z = float_texture(self.ctx, size, 1)
+        self.normal = normal_texture(self.ctx, size)
+        self.fbo = self.ctx.framebuffer([self.z, self.normal])
 
-    def run(self, position, normal, proj_info) -> None:
-        """``proj_info``: the half-resolution frame's (:func:`half_proj_info`)."""
+    def run(self, z, normal, full_proj_info, proj_info) -> None:
+        """``z``, ``normal``: the full-resolution G-buffer; ``full_proj_info``: its frame's
+        projection terms; ``proj_info``: the half-resolution frame's (:func:`half_proj_info`)."""
         prog = self.programs.get("fullscreen.vert", "downsample.frag")
-        position.use(0)
+        z.use(0)
         normal.use(1)
+        self.proj_info = tuple(proj_info)
         prog.set(
             {
-                "t_position": 0,
+                "t_z": 0,
                 "t_normal": 1,
-                "u_full_size_px": tuple(position.size),
-                "u_size_px": tuple(self.size),
-                "u_proj_info": tuple(proj_info),
+                "u_full_size_px": tuple(z.size),
+                "u_full_ray": pixel_ray(full_proj_info, z.size),
+                "u_ray": pixel_ray(proj_info, self.size),
             }
         )
         self.fbo.use()
         self.quad.draw(prog.program)
 
+    def camera_space(self) -> tuple[np.ndarray, np.ndarray]:
+        """(h, w, 4) float32 camera-space position and normal of the copy, GL rows, rebuilt
+        as the shaders rebuild them (app/passes/camera_space.py); w = 1 on geometry."""
+        if self.proj_info is None:
+            raise RuntimeError("run the downsample before reading camera-space points")
+        return camera_space(read_float(self.z)[..., 0], read_normal(self.normal), self.proj_info)
+
     def release(self) -> None:
-        for obj in (self.fbo, self.position, self.normal):
+        for obj in (self.fbo, self.z, self.normal):
             if obj is not None:
                 obj.release()
-        self.position = self.normal = self.fbo = None
+        self.z = self.normal = self.fbo = None
         self.size = (0, 0)
 
 
@@ -111,25 +151,31 @@ class UpsamplePass:
         self,
         name: str,
         value,
-        position_lo,
-        position,
+        z_lo,
+        z,
         normal,
         params,
+        lo_proj_info,
+        proj_info,
         sky_value: float = 1.0,
         nearest: bool = False,
     ) -> moderngl.Texture:
-        """Upsample ``value`` (half size, .r) into the output ``name``; returns that texture."""
+        """Upsample ``value`` (half size, .r) into the output ``name``; returns that texture.
+        ``z_lo``: the half-resolution z (DownsamplePass), ``z`` and ``normal``: the full
+        G-buffer; ``lo_proj_info``, ``proj_info``: the two frames' projection terms."""
         tex = self.texture(name)
         prog = self.programs.get("fullscreen.vert", "upsample.frag")
-        for unit, t in enumerate((value, position_lo, position, normal)):
+        for unit, t in enumerate((value, z_lo, z, normal)):
             t.use(unit)
         prog.set(
             {
                 "t_value": 0,
-                "t_position_lo": 1,
-                "t_position": 2,
+                "t_z_lo": 1,
+                "t_z": 2,
                 "t_normal": 3,
-                "u_lo_size_px": tuple(position_lo.size),
+                "u_lo_size_px": tuple(z_lo.size),
+                "u_lo_ray": pixel_ray(lo_proj_info, z_lo.size),
+                "u_ray": pixel_ray(proj_info, z.size),
                 "u_edge_sharpness": float(params["edge_sharpness"]),
                 "u_sky_value": float(sky_value),
                 "u_mode": int(bool(nearest)),

@@ -5,15 +5,14 @@
 // v_i = P_i − C in camera space, n̂ the unit normal at C, z_C < 0 (lib/depth.glsl), so the
 // bias term z_C·β = −β·d grows with distance.
 
-const float ALCHEMY_TWO_PI = 6.28318530717958647692;
-
-// Offset in pixels of tap i of n on the spiral: α = (i + 0.5)/n, θ = 2π·τ·α + φ with φ the
-// pixel's rotation (lib/noise.glsl), radius max(0.75 px, α·r′) so no tap lands on the centre.
-vec2 alchemy_tap_offset(int i, int n, float tau, float phi, float r_px) {
-    float alpha = (float(i) + 0.5) / float(n);
-    float theta = ALCHEMY_TWO_PI * tau * alpha + phi;
-    float radius = max(0.75, alpha * r_px);
-    return radius * vec2(cos(theta), sin(theta));
+// Offset in pixels of one spiral tap (docs/algorithms.md §1): tap i of n has α = (i + 0.5)/n and
+// θ = 2π·τ·α + φ, at radius max(0.75 px, α·r′), so no tap lands on the centre. The tap's
+// unrotated direction and α come precomputed, tap = (cos θ′, sin θ′, α) with θ′ = 2π·τ·α
+// (app/derived.py spiral_taps), and rot = (cos φ, sin φ) is the pixel's rotation
+// (lib/noise.glsl), taken once per pixel: a tap costs a 2×2 rotation, not a sin and a cos.
+vec2 alchemy_tap_offset(vec3 tap, vec2 rot, float r_px) {
+    vec2 dir = vec2(rot.x * tap.x - rot.y * tap.y, rot.y * tap.x + rot.x * tap.y);
+    return max(0.75, tap.z * r_px) * dir;
 }
 
 // One term of the sum. Returns 0 (never NaN) for coincident points: the numerator is

@@ -75,10 +75,7 @@ def poison_gbuffer(gbuffer) -> None:
     """Overwrite texels of the camera-space position/normal with NaN, ±Inf and 1e37, w = 1:
     what a driver that rasterised a NaN vertex, or a broken depth reconstruction, would leave.
     A third of the rows in the middle band of the frame, every 7th pixel."""
-    from app.passes.targets import read_float
-
-    pos = read_float(gbuffer.position).copy()
-    nrm = read_float(gbuffer.normal).copy()
+    pos, nrm = gbuffer.camera_space()  # the G-buffer stores z and the normal only
     h, w, _ = pos.shape
     ys, xs = np.mgrid[0:h, 0:w]
     band = (ys > h // 3) & (ys < 2 * h // 3)
@@ -90,8 +87,7 @@ def poison_gbuffer(gbuffer) -> None:
     pos[..., 3][pick] = 1.0
     npick = band & ((xs + 5 * ys) % 11 == 0)
     nrm[..., :3][npick] = np.array([np.nan, 0.0, np.inf], np.float32)
-    gbuffer.position.write(np.ascontiguousarray(pos).tobytes())
-    gbuffer.normal.write(np.ascontiguousarray(nrm).tobytes())
+    gbuffer.write_camera_space(pos, nrm)
 
 
 def near_plane_scene() -> tuple[Scene, Camera]:
