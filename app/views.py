@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
+from PIL.PngImagePlugin import PngInfo
 
-from app.fileio import atomic_write
+from app.fileio import TOOL, atomic_write
 from app.passes import composite
 from app.passes.composite import VIEW_TITLES
 
@@ -98,11 +99,30 @@ def sheet(
     return body
 
 
+# Every PNG we write says so in a text chunk, so that `aostudio` with no arguments can tell its
+# own earlier sheet from a file it must not overwrite (:func:`written_by_us`).
+PNG_SOFTWARE = ("Software", TOOL)
+
+
 def write_png(img: np.ndarray, path: str | Path) -> Path:
-    """Write atomically (temporary file in the same folder, then rename)."""
+    """Write atomically (temporary file in the same folder, then rename), marked as ours."""
+    info = PngInfo()
+    info.add_text(*PNG_SOFTWARE)
     return atomic_write(
-        path, lambda tmp: Image.fromarray(np.ascontiguousarray(img)).save(tmp, format="PNG")
+        path,
+        lambda tmp: Image.fromarray(np.ascontiguousarray(img)).save(
+            tmp, format="PNG", pnginfo=info
+        ),
     )
+
+
+def written_by_us(path: str | Path) -> bool:
+    """True when ``path`` is a PNG whose Software text chunk names this tool."""
+    try:
+        with Image.open(path) as im:
+            return im.format == "PNG" and im.text.get(PNG_SOFTWARE[0]) == PNG_SOFTWARE[1]
+    except (OSError, ValueError, SyntaxError):
+        return False
 
 
 def write_npy(array: np.ndarray, path: str | Path) -> Path:

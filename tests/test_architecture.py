@@ -20,6 +20,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "app.derived",
             "app.params",
             "app.fileio",
+            "app.interrupts",
             "app.camera",
             "app.scene",
             "app.synthetic",
