@@ -87,7 +87,7 @@ def fit_to_bounds(bounds: np.ndarray, fov_y: float = 45.0, aspect: float = 16 / 
     """A camera that sees the whole bounding box from a raised three-quarter view."""
     lo, hi = np.asarray(bounds, dtype=np.float64)
     centre = (lo + hi) / 2.0
-    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-6)
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-30)  # any size: scenes are 1 µm+
     direction = np.array([0.55, 0.45, 0.70])
     direction /= np.linalg.norm(direction)
     half = math.radians(fov_y) / 2.0

@@ -17,7 +17,15 @@ import numpy as np
 
 from app import DEFAULT_SCENE
 from app.camera import Camera, clip_planes_for
-from app.params import Params, layered, notices, parse_assignments
+from app.params import (
+    BY_NAME,
+    R_FRACTION,
+    ParamError,
+    Params,
+    layered,
+    notices,
+    parse_assignments,
+)
 
 Say = Callable[[str], None]
 
@@ -27,10 +35,20 @@ class UsageError(Exception):
 
 
 def load_scene_arg(path: str | Path | None):
-    """The scene a front end was given, or the default gear stage."""
-    from app.scene import load_scene
+    """The scene a front end was given, or the default gear stage; a scene without size (all
+    of it at one point, e.g. a node scale of 0) is refused: r, σ and ε follow its size."""
+    from app.scene import SceneError, load_scene
 
-    return load_scene(Path(path) if path else DEFAULT_SCENE)
+    path = Path(path) if path else DEFAULT_SCENE
+    scene = load_scene(path)
+    if not scene.diagonal > 0.0:
+        raise SceneError(
+            path,
+            "the scene has no size: all of its geometry is at one point (a node scale of 0?), "
+            "so there is nothing for AO to measure",
+            "fix the node transforms or the geometry",
+        )
+    return scene
 
 
 def resolve_params(
@@ -51,8 +69,13 @@ def resolve_params(
     if preset is not None:
         layers.append(presets.load_values(Path(preset), say=say))
     layers.append(parse_assignments(assignments))
-    params = layered(scene.diagonal, *layers)
     given = {k for layer in layers for k in layer}
+    try:
+        params = layered(scene.diagonal, *layers)
+    except ParamError as exc:
+        if "r" in given:
+            raise
+        raise UsageError(scale_hint(scene, exc)) from None
     source = (
         "from --set/--preset"
         if "r" in given
@@ -89,6 +112,21 @@ def geometry_reach(scene, camera: Camera) -> float | None:
     if not math.isfinite(reach):
         return None
     return min(reach, camera.far) if camera.far and math.isfinite(camera.far) else reach
+
+
+def scale_hint(scene, exc: Exception | None = None) -> str:
+    """Why a scene's default r does not fit the table, and the ``--set r=`` that does."""
+    spec = BY_NAME["r"]
+    diag = scene.diagonal
+    r = R_FRACTION * diag
+    fit = min(r, spec.hi)  # r > 0 always (scene_defaults' floor): only the top can be hit
+    detail = f" ({exc})" if exc is not None and "r =" not in str(exc) else ""
+    return (
+        f"{scene.name}: the scene is {diag:.4g} m across (bounding-box diagonal), so its "
+        f"default r = {100 * R_FRACTION:g} % of that = {r:.4g} m is outside r's range "
+        f"{spec.range_text()}{detail}; pass --set r=VALUE with a value in that range (e.g. "
+        f"--set r={fit:.3g}), or rescale the scene"
+    )
 
 
 def resolve_camera(

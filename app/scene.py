@@ -44,6 +44,8 @@ Details:
 
 from __future__ import annotations
 
+import base64
+import binascii
 import hashlib
 import json
 import logging
@@ -59,6 +61,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from app.camera import Camera, fit_to_bounds
+from app.interrupts import deferred, shielded
 
 __all__ = [
     "AlphaMask",
@@ -72,6 +75,10 @@ __all__ = [
 
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
+_CHUNK_BIN = 0x004E4942
+# Bytes per component (componentType) and components per element (type) of an accessor.
+_COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+_TYPE_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _MODE_NAMES = {
     0: "POINTS",
     1: "LINES",
@@ -229,7 +236,9 @@ def _read_gltf_json(path: Path) -> dict:
         raise SceneError(path, f"not a glTF (not UTF-8 JSON text: {e.reason})") from e
     except json.JSONDecodeError as e:
         raise SceneError(
-            path, f"malformed JSON (line {e.lineno}, column {e.colno}: {e.msg})"
+            path,
+            f"malformed JSON (line {e.lineno}, column {e.colno}: "
+            f"{e.msg.removesuffix(' starting at')})",
         ) from e
     if not isinstance(gltf, dict) or not ("asset" in gltf or "meshes" in gltf):
         raise SceneError(path, "not a glTF (JSON without 'asset' or 'meshes')")
@@ -239,15 +248,31 @@ def _read_gltf_json(path: Path) -> dict:
     return gltf
 
 
-def _local_file(path: Path, uri: str) -> Path | None:
-    """The local file a relative URI names (None for data URIs)."""
+def _local_file(path: Path, uri: str, what: str = "a") -> Path | None:
+    """The local file a relative URI names (None for data URIs). ``what`` names the entry
+    ("buffer 0", "image 2") in the error for a URI outside the scene's folder."""
+    if not isinstance(uri, str):
+        raise SceneError(path, f"{what} uri {uri!r} is not a string")
     if uri.startswith("data:"):
         return None
     if re.match(r"^[a-zA-Z][a-zA-Z0-9+.-]+://", uri):
         raise SceneError(
             path, f"remote URI '{uri}' is not supported", "download it beside the file"
         )
-    for candidate in (path.parent / unquote(uri), path.parent / uri):
+    name = unquote(uri)
+    folder = path.parent.resolve()
+    if (
+        Path(name).is_absolute()
+        or re.match(r"^[a-zA-Z]:[\\/]", name)
+        or not (folder / name).resolve().is_relative_to(folder)
+    ):
+        raise SceneError(
+            path,
+            f"{what} uri '{uri}' points outside the scene's folder (only files in {path.parent} "
+            "or below it are read)",
+            "copy the file next to the .gltf and give its name as the uri",
+        )
+    for candidate in (path.parent / name, path.parent / uri):
         if candidate.is_file():
             return candidate
     return path.parent / unquote(uri)
@@ -286,7 +311,7 @@ def _check_external_files(path: Path, gltf: dict) -> None:
             if path.suffix.lower() != ".glb" or i != 0:
                 raise SceneError(path, f"buffer {i} has no uri")
             continue
-        local = _local_file(path, uri)
+        local = _local_file(path, uri, f"buffer {i}")
         if local is not None and not local.is_file():
             raise SceneError(
                 path,
@@ -297,7 +322,7 @@ def _check_external_files(path: Path, gltf: dict) -> None:
     unused_missing = []
     for i, img in enumerate(gltf.get("images", [])):
         uri = img.get("uri")
-        local = _local_file(path, uri) if uri is not None else None
+        local = _local_file(path, uri, f"image {i}") if uri is not None else None
         if local is None or local.is_file():
             continue
         if i in needed:
@@ -319,12 +344,159 @@ def _check_external_files(path: Path, gltf: dict) -> None:
             raise SceneError(
                 path, f"requires unsupported extension {ext}", _UNSUPPORTED_REQUIRED[ext]
             )
+    _check_structure(path, gltf)
+
+
+def _glb_bin_length(path: Path) -> int | None:
+    """Length of a GLB's BIN chunk (None when it has none), read from the chunk headers."""
+    with open(path, "rb") as f:
+        head = f.read(20)
+        json_len = struct.unpack_from("<I", head, 12)[0]
+        f.seek(20 + json_len)
+        chunk = f.read(8)
+    if len(chunk) < 8:
+        return None
+    length, kind = struct.unpack("<2I", chunk)
+    if kind != _CHUNK_BIN:
+        return None
+    return max(0, min(length, path.stat().st_size - 28 - json_len))
+
+
+def _data_uri_length(uri: str) -> int | None:
+    head, _, payload = uri.partition(",")
+    if ";base64" not in head:
+        return len(unquote(payload).encode("latin-1", "replace"))
+    try:
+        return len(base64.b64decode(payload))
+    except (binascii.Error, ValueError):
+        return None
+
+
+def _accessor_users(gltf: dict) -> dict[int, str]:
+    """accessor index → what reads it ("POSITION of mesh 'name'"), for error messages."""
+    users: dict[int, str] = {}
+    for mi, m in enumerate(gltf.get("meshes") or []):
+        if not isinstance(m, dict):
+            continue
+        label = m.get("name", mi)
+        for p in m.get("primitives") or []:
+            if not isinstance(p, dict):
+                continue
+            for attr, acc in (p.get("attributes") or {}).items():
+                if isinstance(acc, int):
+                    users.setdefault(acc, f"{attr} of mesh '{label}'")
+            if isinstance(p.get("indices"), int):
+                users.setdefault(p["indices"], f"the indices of mesh '{label}'")
+    return users
+
+
+def _check_structure(path: Path, gltf: dict) -> None:
+    """Buffers as long as they say, buffer views inside their buffers, accessors inside their
+    views: trimesh would fail on these with an AssertionError or read garbage. Entries with
+    the wrong JSON types are left to the loader (its error is wrapped by load_scene)."""
+    buffers = gltf.get("buffers") or []
+    views = gltf.get("bufferViews") or []
+    accessors = gltf.get("accessors") or []
+    if not all(isinstance(x, list) for x in (buffers, views, accessors)):
+        return
+    declared: list[int | None] = []
+    for i, buf in enumerate(buffers):
+        length = buf.get("byteLength") if isinstance(buf, dict) else None
+        if not isinstance(length, int) or isinstance(length, bool):
+            declared.append(None)
+            continue
+        declared.append(length)
+        uri = buf.get("uri")
+        if uri is None:
+            actual = _glb_bin_length(path) if path.suffix.lower() == ".glb" else None
+            where = "the GLB's binary chunk"
+        elif uri.startswith("data:"):
+            actual = _data_uri_length(uri)
+            where = "its data URI"
+        else:
+            local = _local_file(path, uri, f"buffer {i}")
+            actual = local.stat().st_size if local is not None and local.is_file() else None
+            where = f"'{uri}'"
+        if uri is None and actual is None and length > 0:
+            raise SceneError(
+                path,
+                f"buffer {i} needs {length} bytes but the GLB has no binary chunk",
+                "the file is truncated; export or download it again",
+            )
+        if actual is not None and actual < length:
+            raise SceneError(
+                path,
+                f"buffer {i} ({where}) has {actual} bytes, fewer than its byteLength {length}",
+                "the file is truncated; export or download it again",
+            )
+    view_len: list[int | None] = []
+    for i, view in enumerate(views):
+        try:
+            b = view["buffer"]
+            off = int(view.get("byteOffset", 0))
+            length = int(view["byteLength"])
+        except (KeyError, TypeError, ValueError, AttributeError):
+            view_len.append(None)
+            continue
+        if not isinstance(b, int) or not 0 <= b < len(buffers):
+            raise SceneError(
+                path, f"bufferView {i} names buffer {b!r}, but the file has {len(buffers)}"
+            )
+        view_len.append(length)
+        size = declared[b]
+        if size is not None and (off < 0 or length < 0 or off + length > size):
+            raise SceneError(
+                path,
+                f"bufferView {i} (bytes {off}..{off + length}) runs past the end of buffer {b} "
+                f"({size} bytes)",
+                "check the file with the Khronos glTF-Validator",
+            )
+    users = _accessor_users(gltf)
+    for i, acc in enumerate(accessors):
+        if not isinstance(acc, dict) or "bufferView" not in acc:
+            continue  # sparse-only or malformed: left to the loader
+        v = acc["bufferView"]
+        who = f" ({users[i]})" if i in users else ""
+        if not isinstance(v, int) or not 0 <= v < len(views):
+            raise SceneError(
+                path, f"accessor {i}{who} names bufferView {v!r}, but the file has {len(views)}"
+            )
+        try:
+            count = int(acc["count"])
+            elem = _COMPONENT_BYTES[acc["componentType"]] * _TYPE_COMPONENTS[acc["type"]]
+            off = int(acc.get("byteOffset", 0))
+            stride = int(views[v].get("byteStride") or elem)
+        except (KeyError, TypeError, ValueError, AttributeError):
+            continue
+        if count <= 0 or view_len[v] is None:
+            continue
+        need = off + stride * (count - 1) + elem
+        if need > view_len[v]:
+            raise SceneError(
+                path,
+                f"accessor {i}{who}: {count} × {acc['type']} needs {need} bytes of bufferView "
+                f"{v}, which has {view_len[v]}",
+                "the file is damaged; check it with the Khronos glTF-Validator",
+            )
+
+
+def _trimesh():
+    """trimesh, imported so that a Ctrl-C during the import is not lost: trimesh catches
+    BaseException around its optional imports, so the interrupt is held until it is done."""
+    import sys
+
+    if "trimesh" not in sys.modules:
+        with deferred():
+            import trimesh  # noqa: F401
+    import trimesh
+
+    return trimesh
 
 
 def _primitive_keys(gltf: dict) -> dict[str, tuple[int, int]]:
     """trimesh geometry name → (mesh index, primitive index), by replaying trimesh 5.x's naming
     (``util.unique_name`` per primitive, in file order). Verified by the caller."""
-    from trimesh.util import unique_name
+    unique_name = _trimesh().util.unique_name
 
     names: dict[str, tuple[int, int]] = {}
     counts: dict = {}
@@ -394,7 +566,8 @@ def _node_world_matrices(gltf: dict) -> dict[int, np.ndarray]:
         idx, parent = stack.pop()
         if idx in world or not (0 <= idx < len(nodes)):
             continue
-        m = parent @ _node_local_matrix(nodes[idx])
+        with np.errstate(over="ignore", invalid="ignore"):
+            m = parent @ _node_local_matrix(nodes[idx])
         world[idx] = m
         stack.extend((c, m) for c in reversed(nodes[idx].get("children", [])))
     return world
@@ -449,10 +622,10 @@ def _parse_cameras(
         fwd = -back / nb
         depth = float(np.dot(centre - pos, fwd))
         if not depth > 0.0:
-            depth = max(float(np.linalg.norm(centre - pos)), diagonal / 2.0, 1e-6)
+            depth = max(float(np.linalg.norm(centre - pos)), diagonal / 2.0)
         znear = float(persp.get("znear", 0.0))
         if not (znear > 0.0 and math.isfinite(znear)):
-            znear = max(diagonal, 1e-3) * 1e-3
+            znear = diagonal * 1e-3  # scale-free: a 1 µm scene gets a 1 nm near plane
         zfar = float(persp["zfar"]) if "zfar" in persp else math.inf
         if not zfar > znear:
             zfar = math.inf
@@ -499,11 +672,12 @@ def _quiet_trimesh():
 
 
 def _trimesh_load(path: Path):
-    import trimesh
+    trimesh = _trimesh()
 
     with _quiet_trimesh() as records:
         try:
-            tm = trimesh.load(str(path), force="scene", process=False)
+            with shielded():  # its loaders catch BaseException too: keep Ctrl-C working
+                tm = trimesh.load(str(path), force="scene", process=False)
         except SceneError:
             raise
         except Exception as e:  # trimesh raises anything from KeyError to AssertionError
@@ -560,6 +734,7 @@ class _Prepared:
     uv: np.ndarray | None
     alpha: AlphaMask | None
     double_sided: bool
+    nonfinite: int = 0  # triangles dropped for NaN/Inf positions
 
 
 def _material_info(gltf: dict, key: tuple[int, int] | None) -> dict | None:
@@ -585,6 +760,7 @@ def _prepare(path: Path, gltf: dict, geom, key: tuple[int, int] | None, label: s
 
     n = len(positions)
     bad_v = ~np.isfinite(positions).all(axis=1)
+    n_nan = 0
     bad_f = ((faces < 0) | (faces >= n)).any(axis=1)
     n_range = int(bad_f.sum())
     if bad_v.any():
@@ -678,15 +854,25 @@ def _prepare(path: Path, gltf: dict, geom, key: tuple[int, int] | None, label: s
                     uv = uv[keep]
         if mode == "MASK":
             alpha = AlphaMask(texture=texture, factor=factor, cutoff=cutoff)
-    return _Prepared(positions, faces, normals, uv, alpha, double_sided)
+    return _Prepared(positions, faces, normals, uv, alpha, double_sided, n_nan)
 
 
-def _world_mesh(prep: _Prepared, matrix: np.ndarray, name: str) -> Mesh:
+def _world_mesh(path: Path, prep: _Prepared, matrix: np.ndarray, name: str) -> Mesh:
     m = np.asarray(matrix, dtype=np.float64)
     a, t = m[:3, :3], m[:3, 3]
-    pos = prep.positions @ a.T + t
+    with np.errstate(over="ignore", invalid="ignore"):
+        pos = prep.positions @ a.T + t
+        finite = np.isfinite(pos.astype(np.float32)).all()
+    if not finite:
+        raise SceneError(
+            path,
+            f"node '{name}': its transform takes the mesh out of float range (world positions "
+            "become Inf or NaN)",
+            "fix the node's matrix or scale (and its parents')",
+        )
     faces = prep.faces
-    det = float(np.linalg.det(a))
+    with np.errstate(over="ignore", invalid="ignore"):
+        det = float(np.linalg.det(a))
     if det < 0.0:
         faces = faces[:, [0, 2, 1]]
 
@@ -695,7 +881,7 @@ def _world_mesh(prep: _Prepared, matrix: np.ndarray, name: str) -> Mesh:
     valid = np.zeros(n, dtype=bool)
     if prep.normals is not None:
         local = prep.normals
-        with np.errstate(invalid="ignore", over="ignore"):
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
             ok = np.isfinite(local).all(axis=1) & (np.linalg.norm(local, axis=1) > 1e-6)
             try:
                 nmat = np.linalg.inv(a).T
@@ -711,8 +897,11 @@ def _world_mesh(prep: _Prepared, matrix: np.ndarray, name: str) -> Mesh:
         valid = ok
 
     if not valid.all():
-        # Area-weighted face normals (|cross| = 2·area) summed onto each corner.
-        p0, p1, p2 = pos[faces[:, 0]], pos[faces[:, 1]], pos[faces[:, 2]]
+        # Area-weighted face normals (|cross| = 2·area) summed onto each corner, scaled to the
+        # mesh's extent first so that a huge or tiny scene neither overflows nor underflows.
+        span = float(np.abs(pos).max()) if len(pos) else 1.0
+        q = pos / span if span > 0 else pos
+        p0, p1, p2 = q[faces[:, 0]], q[faces[:, 1]], q[faces[:, 2]]
         fn = np.cross(p1 - p0, p2 - p0)
         acc = np.zeros((n, 3))
         for c in range(3):
@@ -783,7 +972,7 @@ def load_scene(path: str | Path) -> Scene:
 
 
 def _build_scene(path: Path, gltf: dict, tm) -> Scene:
-    import trimesh
+    trimesh = _trimesh()
 
     for mi, m in enumerate(gltf.get("meshes", [])):
         for p in m.get("primitives", []):
@@ -821,12 +1010,13 @@ def _build_scene(path: Path, gltf: dict, tm) -> Scene:
             if "mesh" not in node:
                 continue
             if not np.isfinite(matrix).all():
-                warnings.warn(
-                    f"{path}: node '{node.get('name', ni)}' has a non-finite transform; skipped",
-                    SceneWarning,
-                    stacklevel=3,
+                raise SceneError(
+                    path,
+                    f"node '{node.get('name', ni)}' has a non-finite transform (NaN or Inf in "
+                    "its matrix, translation, rotation or scale, or a parent's, or their "
+                    "product overflows)",
+                    "fix the node's transform",
                 )
-                continue
             mi = node["mesh"]
             if not (isinstance(mi, int) and 0 <= mi < len(gltf.get("meshes", []))):
                 continue
@@ -859,11 +1049,25 @@ def _build_scene(path: Path, gltf: dict, tm) -> Scene:
     for label, matrix, gname in instances:
         prep = prepared_for(gname)
         if prep is not None:
-            meshes.append(_world_mesh(prep, matrix, label))
+            meshes.append(_world_mesh(path, prep, matrix, label))
 
     if not meshes:
+        nan_only = sorted(g for g, p in prepared.items() if p.nonfinite and not len(p.faces))
+        if nan_only:
+            raise SceneError(
+                path,
+                f"no finite geometry: every triangle of mesh {', '.join(map(repr, nan_only))} "
+                "has NaN or Inf positions",
+                "export the file again",
+            )
         kinds = sorted({type(g).__name__ for g in tm.geometry.values()})
-        what = f" (only {', '.join(kinds)})" if kinds else ""
+        others = [k for k in kinds if k != "Trimesh"]
+        if others and "Trimesh" not in kinds:
+            what = f" (the file has only {', '.join(others)})"
+        elif kinds:
+            what = " (its triangle meshes are empty, or no node of the scene uses them)"
+        else:
+            what = ""
         raise SceneError(
             path,
             f"no triangles to render{what}",
@@ -879,6 +1083,13 @@ def _build_scene(path: Path, gltf: dict, tm) -> Scene:
         lo = np.minimum(lo, used.min(axis=0))
         hi = np.maximum(hi, used.max(axis=0))
     bounds = np.stack([lo, hi]).astype(np.float64)
-    diag = float(np.linalg.norm(hi - lo))
+    with np.errstate(over="ignore"):
+        diag = float(np.linalg.norm(hi - lo))
+    if not math.isfinite(diag):
+        raise SceneError(
+            path,
+            f"the scene's size is not finite ({diag:g} m)",
+            "fix the node transforms or the geometry",
+        )
     cameras = _parse_cameras(path, gltf, world, (lo + hi) / 2.0, diag)
     return Scene(path=path, name=path.stem, meshes=meshes, cameras=cameras, bounds=bounds)
