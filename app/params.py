@@ -25,6 +25,12 @@ from app import derived
 
 # The default obscurance radius as a fraction of the scene's bounding-box diagonal.
 R_FRACTION = 0.03
+# The lengths r, vo_R and hbao_R may take (m): scenes from a micrometre (r ≈ 5e-8 m) to beyond
+# 1e8 m across (r ≈ 5e6 m) keep their 3 % default. The bounds keep float32 finite in the
+# shaders: at R_MAX, v·v ≈ 1e18 and ε = 1e-5·r² ≈ 1e13; at R_MIN, 1/R² = 1e24 and ε = 1e-29,
+# both far inside float32's 1.2e-38 .. 3.4e38.
+R_MIN = 1e-12
+R_MAX = 1e9
 # Largest s the shaders support (the spiral-turn table in passes/alchemy.py covers 1..96).
 MAX_SAMPLES = 96
 MAX_BANDS = 8
@@ -148,7 +154,7 @@ TABLE: tuple[Param, ...] = (
         unit="m",
         default=1.0,
         lo=0.0,
-        hi=1e6,
+        hi=R_MAX,
         lo_open=True,
         log=True,
         doc="World-space radius of the sampling disk. Larger captures more scales, costs more "
@@ -162,7 +168,7 @@ TABLE: tuple[Param, ...] = (
         unit="m",
         default=SIGMA_PER_R * 1.0,  # for the table's r = 1 m, as every scene default is
         lo=0.0,
-        hi=1e6,
+        hi=SIGMA_PER_R * R_MAX,
         log=False,
         doc="Strength multiplier σ (= π·u). Higher = darker shadowing, lower = lighter. σ = 0 "
         "gives A = 1. A length: scene default 0.25·L (SIGMA_PER_R), L the scene's default r.",
@@ -202,7 +208,7 @@ TABLE: tuple[Param, ...] = (
         unit="m²",
         default=1e-5,
         lo=0.0,
-        hi=1e12,
+        hi=1e14,
         group="engine",
         log=True,
         doc="Added to v·v in the denominator. Scene default 1e-5·(L/1 m)².",
@@ -435,7 +441,7 @@ TABLE: tuple[Param, ...] = (
         unit="m",
         default=1.0,
         lo=0.0,
-        hi=1e6,
+        hi=R_MAX,
         lo_open=True,
         log=True,
         group="vo",
@@ -506,14 +512,14 @@ TABLE: tuple[Param, ...] = (
         label="HBAO radius",
         unit="m",
         default=1.0,
-        lo=1e-6,
-        hi=1e6,
+        lo=R_MIN,
+        hi=R_MAX,
         log=True,
         group="hbao",
         stage="hbao",
         doc="World-space radius of influence R: samples farther than R from P are ignored. "
-        "Scene default: the same as r. At least 1e-6 m (scene_defaults' floor), so the "
-        "shader's 1/R² stays finite in float32.",
+        "Scene default: the same as r. At least R_MIN = 1e-12 m (scene_defaults' floor), so "
+        "the shader's 1/R² stays finite in float32.",
     ),
     Param(
         name="hbao_directions",
@@ -733,8 +739,8 @@ def follow_r(r: float) -> dict[str, float]:
 
 def scene_defaults(diagonal: float) -> dict[str, float]:
     """r and what follows it for a scene whose bounding box has this diagonal (metres):
-    r = R_FRACTION × diagonal (at least 1e-6 m), then :func:`follow_r`."""
-    r = max(R_FRACTION * diagonal, 1e-6)
+    r = R_FRACTION × diagonal (at least R_MIN), then :func:`follow_r`."""
+    r = max(R_FRACTION * diagonal, R_MIN)
     return {"r": r, **follow_r(r)}
 
 

@@ -31,9 +31,9 @@ def test_every_entry_is_complete_and_its_default_valid():
 @pytest.mark.parametrize(
     "name,value,message",
     [
-        ("r", -1, r"r = -1: must be a number in \(0, 1e\+06\] \(m\)"),
+        ("r", -1, r"r = -1: must be a number in \(0, 1e\+09\] \(m\)"),
         ("r", 0, r"r = 0: must be"),
-        ("sigma", 2e6, r"sigma = 2e\+06: must be a number in \[0, 1e\+06\] \(m\)"),
+        ("sigma", 3e8, r"sigma = 3e\+08: must be a number in \[0, 2.5e\+08\] \(m\)"),
         ("sigma", -0.5, r"sigma = -0.5"),
         ("k", 0.0, r"k = 0"),
         ("s", 2.5, r"must be an integer"),

@@ -323,7 +323,7 @@ def test_validate_command_accepts_the_shipped_presets_and_names_a_bad_one(tmp_pa
     bad.write_text(json.dumps(doc), encoding="utf-8")
     assert cli.main(["preset", "validate", str(PRESET_DIR / "default.json"), str(bad)]) == 1
     err = capsys.readouterr().err
-    assert f"{bad}: ao.r = -1: must be a number in (0, 1e+06] (m)" in err
+    assert f"{bad}: ao.r = -1: must be a number in (0, 1e+09] (m)" in err
 
 
 # -- errors: file, JSON path, value, what is allowed ------------------------------------------
@@ -345,9 +345,9 @@ _DELETE = object()
 @pytest.mark.parametrize(
     "path,value,message",
     [
-        ("ao.r", -1, r"^x\.json: ao\.r = -1: must be a number in \(0, 1e\+06\] \(m\)$"),
-        ("ao.r", "0.5", r'ao\.r = "0\.5": must be a number in \(0, 1e\+06\] \(m\), not a string'),
-        ("ao.sigma", None, r"ao\.sigma = null: must be a number in \[0, 1e\+06\] \(m\), not null"),
+        ("ao.r", -1, r"^x\.json: ao\.r = -1: must be a number in \(0, 1e\+09\] \(m\)$"),
+        ("ao.r", "0.5", r'ao\.r = "0\.5": must be a number in \(0, 1e\+09\] \(m\), not a string'),
+        ("ao.sigma", None, r"ao\.sigma = null: must be a number in \[0, 2.5e\+08\] \(m\), not null"),
         ("lod.lod", 1, r"lod\.lod = 1: must be true or false, not a number"),
         ("lod.s", 2.5, r"lod\.s = 2\.5: must be an integer in \[1, 96\]"),
         ("gbuffer.normals", "smooth", r"gbuffer\.normals = 'smooth': must be one of face"),
