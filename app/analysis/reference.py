@@ -54,7 +54,9 @@ standard error 0 and ``mask = False``.
 Cache: results are saved as ``.npz`` under ``$AOSTUDIO_CACHE/reference/`` (default
 ``~/.cache/aostudio/reference/``), keyed by the scene's content hash, the G-buffer itself, the
 view and projection matrices, the size, r, the weighting, u, N, seed, ε, the normal source and
-:data:`SAMPLER_VERSION`. Bump the version whenever a change alters the numbers.
+:data:`SAMPLER_VERSION`. Bump the version whenever a change alters the numbers. Entries are
+written atomically; one that cannot be read (truncated, empty, arrays missing, another
+:data:`CACHE_FORMAT`) is reported in one warning and recomputed.
 """
 
 from __future__ import annotations
@@ -64,7 +66,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import threading
 import time
 import warnings
@@ -88,6 +89,9 @@ __all__ = [
 ]
 
 SAMPLER_VERSION = 2
+# The layout of a cache entry (the arrays in the .npz); an entry of another layout, or none,
+# is recomputed.
+CACHE_FORMAT = 1
 PLASTIC = 1.32471795724474602596  # φ₂, the root of x³ = x + 1
 R2_ALPHA = (1.0 / PLASTIC, 1.0 / PLASTIC**2)
 EPSILON_FRACTION = 1e-4  # ε = EPSILON_FRACTION × scene diagonal
@@ -655,14 +659,16 @@ def compute(
         path = cache_dir() / f"{_key(scene, position, normal, view, proj, ref, rays)}.npz"
         if path.is_file():
             try:
-                with np.load(path) as z:
-                    ref.load_state(z)
-                    seconds = float(z["seconds"])
+                seconds = _load(path, ref)
                 if ref.rays_done == int(rays):
                     return _result(ref, seconds, True, path)
-            except (OSError, ValueError, KeyError) as e:
+                raise ValueError(f"it holds {ref.rays_done} rays per pixel, not {int(rays)}")
+            except Exception as e:  # truncated, empty, foreign: any failure means recompute
+                why = str(e).splitlines()[0] if str(e) else type(e).__name__
                 warnings.warn(
-                    f"{path}: unreadable reference cache ({e}); recomputing", stacklevel=2
+                    f"{path}: unreadable reference cache ({type(e).__name__}: {why}); "
+                    "recomputing",
+                    stacklevel=2,
                 )
             ref = make(ref.tracer)  # a fresh accumulator; keep the built BVH
     bar = tqdm(
@@ -691,13 +697,29 @@ def _result(ref: Reference, seconds: float, cached: bool, path) -> ReferenceResu
     )
 
 
+def _load(path: Path, ref: Reference) -> float:
+    """Fill ``ref`` from a cache entry; returns its tracing time. Raises on any defect."""
+    with np.load(path, allow_pickle=False) as z:
+        version = int(z["format"]) if "format" in z.files else None
+        if version != CACHE_FORMAT:
+            raise ValueError(f"cache format {version}, expected {CACHE_FORMAT}")
+        ref.load_state(z)
+        seconds = float(z["seconds"])
+    if not math.isfinite(seconds) or ref.rays_done < 1:
+        raise ValueError("damaged entry")
+    return seconds
+
+
 def _save(path: Path, ref: Reference, seconds: float) -> None:
+    """Write a cache entry atomically (app/fileio.py): a reader never sees half of one."""
+    from app.fileio import atomic_write
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, format=np.array(CACHE_FORMAT), seconds=np.array(seconds), **ref.state())
+
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, seconds=np.array(seconds), **ref.state())
-        os.replace(tmp, path)
+        atomic_write(path, write)
     except OSError as e:
         warnings.warn(
             f"{path}: cannot write the reference cache ({e}); set AOSTUDIO_CACHE to a writable "
