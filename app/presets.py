@@ -24,8 +24,10 @@ A preset (format ``alchemy-ao-preset``, version 2; docs/presets.md is the reader
 - Every error is a :class:`PresetError` naming the file, the JSON path, the value and what is
   allowed: ``presets/x.json: ao.r = -1: must be a number in (0, 1e+06] (m)``.
 - Saving (:func:`save`) writes a temporary file in the same folder, fsyncs and renames; it
-  refuses to replace a file the tool did not write (no ``generator`` field of ours) unless
-  ``force``, and keeps the previous file as ``NAME.bak``.
+  refuses to replace a file the tool did not write (no ``generator`` field of ours), or a
+  read-only one, unless ``force``, and keeps the previous file as a numbered backup
+  ``NAME.N.bak`` (a new one each save; any other file is never overwritten, and only backups
+  of files the tool wrote are pruned, to the last :data:`KEEP_BACKUPS`).
 
 Tool state (scene, camera, window, view) is not in a preset: it lives in a workspace file
 (``*.aoworkspace.json``, :mod:`app.workspace`), which embeds an engine preset read by this
@@ -40,12 +42,13 @@ import math
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from glob import escape as glob_escape
 from pathlib import Path
 from typing import Any
 
 from app import PRESET_DIR
 from app.derived import band_sample_counts, gauss_weights, samples_per_band, spiral_turns
-from app.fileio import atomic_write_bytes
+from app.fileio import OutputError, atomic_write_bytes
 from app.params import (
     ALIASES,
     BY_NAME,
@@ -65,6 +68,9 @@ VERSION = 2
 TOOL = "alchemy-ao-studio"
 SCOPES = ("engine", "profile")
 BACKUP_SUFFIX = ".bak"
+# Numbered backups NAME.1.bak, NAME.2.bak…: a save never overwrites one, and only the oldest
+# of those holding a file the tool wrote are removed beyond this many.
+KEEP_BACKUPS = 5
 
 # The estimator these numbers are for. Bump ``version`` when the shaders' maths changes so that
 # a parameter means something else; a reader refuses a newer one.
@@ -430,8 +436,9 @@ def decode_json(data: bytes | str, where: str) -> Any:
     except _Refused as exc:
         raise PresetError(f"{where}: {exc}") from None
     except json.JSONDecodeError as exc:
+        msg = exc.msg.removesuffix(" starting at")  # "Unterminated string starting at"
         raise PresetError(
-            f"{where}: not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
+            f"{where}: not valid JSON: {msg} at line {exc.lineno} column {exc.colno}"
         ) from None
     except RecursionError:
         raise PresetError(f"{where}: not a preset: the JSON is nested too deeply") from None
@@ -743,20 +750,54 @@ def written_by_tool(path: str | Path, fmt: str | None = None) -> bool:
     return isinstance(gen, dict) and gen.get("tool") == TOOL
 
 
-def backup_path(path: str | Path) -> Path:
+def backups(path: str | Path) -> list[Path]:
+    """The numbered backups ``NAME.N.bak`` of ``path``, oldest first."""
     path = Path(path)
-    return path.with_name(path.name + BACKUP_SUFFIX)
+    found = []
+    for p in path.parent.glob(f"{glob_escape(path.name)}.*{BACKUP_SUFFIX}"):
+        n = p.name[len(path.name) + 1 : -len(BACKUP_SUFFIX)]
+        if n.isdigit():
+            found.append((int(n), p))
+    return [p for _, p in sorted(found)]
+
+
+def backup_path(path: str | Path) -> Path:
+    """The next free numbered backup of ``path``: ``NAME.N.bak``, N one past the highest."""
+    path = Path(path)
+    have = backups(path)
+    n = int(have[-1].name[len(path.name) + 1 : -len(BACKUP_SUFFIX)]) + 1 if have else 1
+    while True:
+        candidate = path.with_name(f"{path.name}.{n}{BACKUP_SUFFIX}")
+        if not os.path.lexists(candidate):
+            return candidate
+        n += 1
+
+
+def _prune_backups(path: Path, fmt: str) -> None:
+    """Keep the last KEEP_BACKUPS backups of files we wrote; never touch any other."""
+    ours = [p for p in backups(path) if written_by_tool(p, fmt)]
+    for old in ours[:-KEEP_BACKUPS]:
+        try:
+            old.unlink()
+        except OSError:
+            pass
+
+
+def _read_only(mode: int) -> bool:
+    return not mode & 0o222
 
 
 def save_bytes(data: bytes, path: str | Path, fmt: str, force: bool = False) -> Saved:
     """Write ``data`` to ``path`` safely: refuse to replace a file that is not ours (same
-    ``fmt``, our generator) unless ``force``; keep the old file as ``NAME.bak``."""
+    ``fmt``, our generator) or that is read-only, unless ``force``; keep the old file as a
+    new numbered backup ``NAME.N.bak``."""
     path = Path(path)
     backup = None
     try:
         if path.is_dir():
             raise PresetError(f"{path}: is a folder; give a file name")
         if path.exists():
+            mode = os.stat(path).st_mode & 0o777
             if not force and not written_by_tool(path, fmt):
                 raise OverwriteRefused(
                     f"{path}: exists and was not written by Alchemy AO Studio (no generator "
@@ -764,8 +805,13 @@ def save_bytes(data: bytes, path: str | Path, fmt: str, force: bool = False) -> 
                     f"old file is kept as {backup_path(path).name})",
                     path,
                 )
+            if not force and _read_only(mode):
+                raise OverwriteRefused(
+                    f"{path}: is read-only (mode {mode:03o}); pass --force to replace it (the "
+                    f"old file is kept as {backup_path(path).name})",
+                    path,
+                )
             old = path.read_bytes()
-            mode = os.stat(path).st_mode & 0o777
             if old == data:
                 return Saved(path, None)
             backup = backup_path(path)
@@ -773,11 +819,17 @@ def save_bytes(data: bytes, path: str | Path, fmt: str, force: bool = False) -> 
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
             mode = 0o644
-        atomic_write_bytes(path, data, mode)
+        try:
+            atomic_write_bytes(path, data, mode)
+        except BaseException:
+            if backup is not None:  # nothing changed: no new backup either
+                backup.unlink(missing_ok=True)
+            raise
+        _prune_backups(path, fmt)
     except OSError as exc:
-        raise PresetError(
-            f"{path}: could not save ({exc.strerror or exc}); the previous file is unchanged"
-        ) from None
+        why = exc.why if isinstance(exc, OutputError) else (exc.strerror or str(exc))
+        kept = "the previous file is unchanged" if path.exists() else "nothing was written"
+        raise PresetError(f"{path}: could not save ({why}); {kept}") from None
     return Saved(path, backup)
 
 

@@ -5,7 +5,8 @@ use and the GUI's layout. The engine's part of the parameters is stored as an em
 preset (:mod:`app.presets`, read and checked by the same code); the rest of the table (the
 view's albedo, the VO and HBAO settings: :data:`app.presets.TOOL_STATE`) under
 ``tool_params``. Saving follows :func:`app.presets.save` (temporary file, fsync, rename,
-``NAME.bak``, the ``--force`` rule) and every error is a :class:`app.presets.PresetError`.
+numbered ``NAME.N.bak`` backups, the ``--force`` rule) and every error is a
+:class:`app.presets.PresetError`.
 
 This module reads :mod:`app.presets`; the preset module never imports it.
 """

@@ -562,13 +562,14 @@ def test_save_refuses_a_file_the_tool_did_not_write_unless_forced_and_keeps_a_ba
         P.save(engine_doc(), path)
     assert files_in(tmp_path) == {"level.json": hand}
     saved = P.save(engine_doc(), path, force=True)
-    assert saved.backup == tmp_path / "level.json.bak" and saved.backup.read_bytes() == hand
+    assert saved.backup == tmp_path / "level.json.1.bak" and saved.backup.read_bytes() == hand
     first = path.read_bytes()
     assert P.written_by_tool(path, P.FORMAT)
     saved = P.save(engine_doc(k=2.0), path)  # ours now: no --force needed, previous kept
+    assert saved.backup == tmp_path / "level.json.2.bak"  # a new generation, numbered
     assert saved.backup.read_bytes() == first and P.load(path).values["k"] == 2.0
     assert P.save(engine_doc(k=2.0), path).backup is None  # unchanged: nothing to back up
-    assert sorted(files_in(tmp_path)) == ["level.json", "level.json.bak"]
+    assert sorted(files_in(tmp_path)) == ["level.json", "level.json.1.bak", "level.json.2.bak"]
     ws = tmp_path / "a.aoworkspace.json"
     W.save_workspace(W.Workspace(Params(SCENE)), ws)
     with pytest.raises(P.OverwriteRefused):  # ours, but not a preset
@@ -590,7 +591,7 @@ def test_a_crash_between_write_and_rename_leaves_the_old_file(tmp_path, monkeypa
     with pytest.raises(P.PresetError, match=r"could not save .*the previous file is unchanged"):
         P.save(engine_doc(k=3.0), path)
     assert path.read_bytes() == before
-    assert sorted(files_in(tmp_path)) == ["level.json", "level.json.bak"]  # no temp file left
+    assert sorted(files_in(tmp_path)) == ["level.json"]  # no temp file, no new backup left
 
 
 def test_a_killed_process_between_write_and_rename_leaves_the_old_file(tmp_path):
@@ -624,7 +625,7 @@ def test_fuzz_save_writes_all_or_nothing(tmp_path_factory, data):
         assert files_in(folder) == before
     else:
         assert P.load(path).values == P.from_document(doc).values
-        assert sorted(files_in(folder)) in (["p.json"], ["p.json", "p.json.bak"])
+        assert sorted(files_in(folder)) in (["p.json"], ["p.json", "p.json.1.bak"])
 
 
 def test_save_refuses_what_it_could_not_read_back(tmp_path):
@@ -682,7 +683,7 @@ def test_export_keeps_extensions_refuses_foreign_files_and_backs_up(tmp_path, ca
     assert out.read_text(encoding="utf-8") == "my notes\n"
     assert cli.main([*argv, "--force"]) == 0
     assert "kept as" in capsys.readouterr().out
-    assert (tmp_path / "out.json.bak").read_text(encoding="utf-8") == "my notes\n"
+    assert (tmp_path / "out.json.1.bak").read_text(encoding="utf-8") == "my notes\n"
     got = P.load(out)
     assert got.extensions == doc["extensions"] and got.values["k"] == 2.0
     assert {k: v for k, v in got.values.items() if k != "k"} == {

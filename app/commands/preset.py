@@ -47,8 +47,8 @@ def register(subparsers) -> None:
         "export",
         help="write a preset: an engine preset (every field, resolved) or a --profile",
         description="Precedence: table defaults < the scene's r, sigma, epsilon (--scene) < "
-        "--from < --set. Refuses to replace a file the tool did not write unless --force; keeps "
-        "the old file as FILE.bak.",
+        "--from < --set. Refuses to replace a file the tool did not write, or a read-only one, "
+        "unless --force; keeps the old file as a numbered backup FILE.N.bak.",
     )
     e.add_argument("--from", dest="src", type=Path, metavar="FILE", help="preset to start from")
     e.add_argument(
@@ -74,7 +74,11 @@ def register(subparsers) -> None:
     e.add_argument("--source", help="where the numbers come from")
     e.add_argument("--comment", help="free text")
     e.add_argument("--out", type=Path, required=True, metavar="FILE", help="preset to write")
-    e.add_argument("--force", action="store_true", help="replace a file the tool did not write")
+    e.add_argument(
+        "--force",
+        action="store_true",
+        help="replace a file the tool did not write, or a read-only one",
+    )
     e.set_defaults(func=cmd_export)
 
     d = sub.add_parser("diff", help="show the fields where two presets differ (exit 1 if any)")
@@ -214,6 +218,9 @@ def export_document(
 
 
 def cmd_export(args) -> int:
+    from app.fileio import check_output
+
+    check_output(args.out, "--out")
     doc = export_document(
         args.src,
         args.set,
@@ -232,11 +239,33 @@ def cmd_export(args) -> int:
     return 0
 
 
+# A diff line shows at most this many characters of one value (a 50 MB comment is elided).
+DIFF_WIDTH = 120
+
+
+def elide(text: str, width: int = DIFF_WIDTH) -> str:
+    """``text`` cut to about ``width`` characters, saying how long it was."""
+    if len(text) <= width:
+        return text
+    keep = max(8, width - 40)
+    return f"{text[: keep - 12]}…{text[-12:]} ({len(text):,} characters)"
+
+
+def _json_short(value) -> str:
+    """JSON of ``value`` for a diff line; a long string is cut before it is encoded (no 50 MB
+    line is built), with its real length."""
+    if isinstance(value, str) and len(value) > DIFF_WIDTH:
+        head = json.dumps(value[: DIFF_WIDTH - 40], ensure_ascii=False)[:-1]
+        tail = json.dumps(value[-12:], ensure_ascii=False)[1:]
+        return f"{head}…{tail} ({len(value):,} characters)"
+    return elide(json.dumps(value, ensure_ascii=False))
+
+
 def _fmt(name: str, value) -> str:
     if value is None:
         return "(not set)"
     unit = BY_NAME[name].unit if name in BY_NAME else ""
-    text = json.dumps(value)
+    text = _json_short(value)
     return f"{text} {unit}" if unit and not isinstance(value, bool | str) else text
 
 
@@ -255,10 +284,7 @@ def cmd_diff(args) -> int:
     for key in ("scope", "name", "source", "comment", "extensions"):
         va, vb = getattr(a, key), getattr(b, key)
         if va != vb:
-            meta.append(
-                f"{key:24s} {json.dumps(va, ensure_ascii=False)}  →  "
-                f"{json.dumps(vb, ensure_ascii=False)}"
-            )
+            meta.append(f"{key:24s} {_json_short(va)}  →  {_json_short(vb)}")
     print(f"--- {args.a}\n+++ {args.b}")
     for line in rows:
         print(line)

@@ -697,7 +697,7 @@ def _path_chosen(app, kind: str, path: str) -> None:
         if p.exists() and p != app.doc.path:
             app.ui.confirm = Confirm(
                 f"{p} exists and is not the preset being edited. Replace it?\n"
-                f"(the old file is kept as {p.name}.bak)",
+                f"(the old file is kept as a numbered backup, {p.name}.N.bak)",
                 action,
                 yes="Overwrite",
                 offer_save=False,

@@ -72,8 +72,9 @@ def save_preset(
     force: bool = False,
     like: presets.Preset | None = None,
 ) -> Path:
-    """Write the engine preset for ``params`` (atomic, the old file kept as NAME.bak), with
-    the name, source and comment of the preset it was loaded from (``like``)."""
+    """Write the engine preset for ``params`` (atomic, the old file kept as a numbered
+    NAME.N.bak), with the name, source and comment of the preset it was loaded from
+    (``like``)."""
     meta = {}
     if like is not None:
         meta = {"name": like.name, "source": like.source, "comment": like.comment}
