@@ -22,6 +22,7 @@ from app.algorithms import ALGOS, REGISTRY
 from app.analysis import heatmap, metrics, reference
 from app.analysis.bench import time_passes
 from app.camera import Camera
+from app.fileio import atomic_write_text
 from app.pipeline import Pipeline
 from app.views import caption, grid, write_png
 
@@ -176,7 +177,7 @@ def run_compare(
             }
         _write_pictures(out_dir, env, results, refs, mask, pipe)
         text = json.dumps(doc, indent=2, allow_nan=False)
-        (out_dir / "metrics.json").write_text(text + "\n")
+        atomic_write_text(out_dir / "metrics.json", text + "\n")
         say(table(doc))
         return doc
     finally:

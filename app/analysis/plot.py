@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Protocol
 
 from app.algorithms import ALGOS, REGISTRY
+from app.fileio import atomic_write
 
 
 class PlotPoint(Protocol):
@@ -187,7 +188,5 @@ def plot_pareto(
         else:
             d.ellipse([lx + 13, cy - 5, lx + 23, cy + 5], fill=c)
         d.text((lx + 34, cy - 8), text, fill=text_c, font=f_small)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    img.save(path, optimize=True)
-    return path
+    # Atomic (app/fileio.py): a full disk or Ctrl-C leaves the previous plot intact.
+    return atomic_write(path, lambda tmp: img.save(tmp, format="PNG", optimize=True))

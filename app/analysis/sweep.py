@@ -50,6 +50,7 @@ from app.analysis import metrics, reference
 from app.analysis.bench import time_passes
 from app.analysis.plot import plot_pareto
 from app.camera import Camera
+from app.fileio import atomic_write, atomic_write_text
 from app.params import ALIASES, SAMPLES_PER_BAND, ParamError, Params, lookup
 from app.pipeline import Pipeline
 
@@ -519,17 +520,21 @@ def write_outputs(result: SweepResult, out_dir: Path, title: str | None = None) 
         "png": out_dir / "pareto.png",
     }
     fields, rows = csv_rows(result)
-    with open(paths["csv"], "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
+
+    def write_csv(tmp: str) -> None:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, fieldnames=fields)
+            w.writeheader()
+            w.writerows(rows)
+
+    atomic_write(paths["csv"], write_csv)  # a full disk leaves the previous file intact
     doc = {
         **result.meta,
         "points": [_json_safe(p.as_dict()) for p in result.points],
         "front": result.front,
         "skipped": [{"algo": a, "settings": s, "why": why} for a, s, why in result.skipped],
     }
-    paths["json"].write_text(json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
+    atomic_write_text(paths["json"], json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
     m = result.meta
     plot_pareto(
         result.points,

@@ -5,12 +5,22 @@
 
 Writes DIR/sheet.png (environment only, Alchemy raw, each method filtered and the reference,
 lit and as AO, with signed error maps), DIR/error_<method>.png, DIR/reference.png and
-DIR/metrics.json, and prints the metrics table.
+DIR/metrics.json, and prints the metrics table. A folder that holds earlier results is
+refused before any work unless ``--force`` (app/fileio.py ResultsFolder).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+
+# What compare writes into its folder (how earlier results are recognised).
+OUTPUTS = (
+    "sheet.png",
+    "error_*.png",
+    "reference.png",
+    "reference_stderr.png",
+    "metrics.json",
+)
 
 
 def register(sub) -> None:
@@ -36,12 +46,19 @@ def register(sub) -> None:
         "--repeat", type=int, default=3, metavar="N", help="timed runs per pass (default 3)"
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the earlier results in --out (their files that this run does not write "
+        "again are removed)",
+    )
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from app.analysis.compare import run_compare
     from app.commands.options import UsageError, scene_setup
+    from app.fileio import ResultsFolder
     from app.gl.context import create_context
 
     for flag, n in (
@@ -51,22 +68,26 @@ def run(args) -> int:
     ):
         if n < 1:
             raise UsageError(f"{flag} {n}: must be >= 1")
+    folder = ResultsFolder(args.out, "compare", OUTPUTS, force=args.force)
+    folder.check()
     scene, camera, params = scene_setup(args)
     ctx = create_context()
     try:
-        run_compare(
-            ctx,
-            scene,
-            camera,
-            args.size,
-            params,
-            args.out,
-            rays=args.rays,
-            calibration_rays=args.calibration_rays,
-            repeat=args.repeat,
-        )
+        with folder.writing() as written:
+            run_compare(
+                ctx,
+                scene,
+                camera,
+                args.size,
+                params,
+                args.out,
+                rays=args.rays,
+                calibration_rays=args.calibration_rays,
+                repeat=args.repeat,
+            )
     finally:
         ctx.release()
+    folder.finish(written)
     print(args.out / "sheet.png")
     print(args.out / "metrics.json")
     return 0

@@ -7,7 +7,9 @@ Writes DIR/report.md and DIR/report.html (the same table, with thumbnails from D
 DIR/overview.png (every thumbnail on one sheet, failures framed in red) and DIR/results.json.
 A case whose expectation cannot apply to the scene (no geometry at the frame edge, none left
 between the clip planes) is ``n/a``, with the reason, and is no failure. Exit status 0 when no
-case fails, 1 when any fails or errors.
+case fails, 1 when any fails or errors. A folder holding an earlier report is refused before
+any work unless ``--force``, which removes the earlier run's files this run does not write
+again (old thumbnails included; app/fileio.py ResultsFolder).
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ DEFAULT_SIZE = (320, 180)
 DEFAULT_LARGE = (4096, 4096)
 VERDICT_MARK = {"pass": "pass", "n/a": "n/a", "FAIL": "**FAIL**", "error": "**error**"}
 PROBLEMS = ("FAIL", "error")  # the verdicts that make the exit status 1
+# What the report writes into its folder (how an earlier report is recognised).
+OUTPUTS = ("report.md", "report.html", "results.json", "overview.png", "thumbs/*.png")
 
 
 def register(subparsers) -> None:
@@ -64,11 +68,18 @@ def register(subparsers) -> None:
         help="run only the cases whose name contains TEXT (repeatable)",
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="report folder")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the earlier report in --out (its thumbnails and files that this run "
+        "does not write again are removed)",
+    )
     p.set_defaults(func=cmd_stability)
 
 
 def cmd_stability(args) -> int:
     from app.commands.options import UsageError, scene_setup
+    from app.fileio import ResultsFolder
     from app.gl.context import create_context, renderer_name
 
     algos = ALGOS
@@ -81,6 +92,8 @@ def cmd_stability(args) -> int:
     cases = [c for c in S.CASES if not args.only or any(t in c.name for t in args.only)]
     if not cases:
         raise UsageError(f"--only {args.only}: no case matches; names: {', '.join(S.BY_NAME)}")
+    folder = ResultsFolder(args.out, "stability", OUTPUTS, force=args.force)
+    folder.check()
     scene, camera, params = scene_setup(args)
     inputs = S.Inputs(scene, camera, params, tuple(args.size), args.large or DEFAULT_LARGE)
     ctx = create_context()
@@ -106,7 +119,9 @@ def cmd_stability(args) -> int:
         "seconds": elapsed,
         "params": params,
     }
-    path = write_report(args.out, results, meta)
+    with folder.writing() as written:
+        path = write_report(args.out, results, meta)
+    folder.finish(written)
     print(f"{summary_line(results)} ({elapsed:.0f} s)")
     print(path)
     return 1 if any(r.verdict in PROBLEMS for r in results) else 0

@@ -45,6 +45,12 @@ def register(sub) -> None:
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the earlier results in --out (their files that this run does not write "
+        "again are removed)",
+    )
+    p.add_argument(
         "--rays",
         type=int,
         default=64,
@@ -79,10 +85,15 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+# What sweep writes into its folder (how earlier results are recognised).
+OUTPUTS = ("points.csv", "points.json", "pareto.png")
+
+
 def run(args) -> int:
     from app.analysis import sweep
     from app.commands.bench import parse_algos
     from app.commands.options import UsageError, scene_setup
+    from app.fileio import ResultsFolder
     from app.gl.context import create_context
 
     algos = parse_algos(args.algo)
@@ -98,6 +109,8 @@ def run(args) -> int:
             "--metric calibrated_rmse needs the calibration view; drop --no-calibration"
         )
     grid = sweep.parse_grid(args.grid)
+    folder = ResultsFolder(args.out, "sweep", OUTPUTS, force=args.force)
+    folder.check()
     scene, camera, base = scene_setup(args)
     ctx = create_context()
     try:
@@ -119,7 +132,9 @@ def run(args) -> int:
         )
     finally:
         ctx.release()
-    paths = sweep.write_outputs(result, args.out)
+    with folder.writing() as written:
+        paths = sweep.write_outputs(result, args.out)
+    folder.finish([*written, *paths.values()])
     m = result.meta
     for algo, combo, why in result.skipped:
         print(f"skipped {algo} {combo}: {why}", file=sys.stderr)
