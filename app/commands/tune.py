@@ -121,7 +121,56 @@ def sibling(path: Path, suffix: str) -> Path:
     return path.with_name(f"{path.stem}{suffix}")
 
 
+def outputs(out: Path) -> list[Path]:
+    """The three files tune writes: the answer, its shipped-tone twin and the report."""
+    return [out, sibling(out, ".shipped-tone.json"), sibling(out, ".report.json")]
+
+
+def _ours(path: Path) -> bool:
+    """Whether tune (or another of our tools) wrote ``path``: a preset or JSON with our
+    generator, or the plain JSON and report of a tune from before they carried it."""
+    import json
+
+    from app import presets
+
+    if presets.written_by_tool(path):
+        return True
+    try:
+        doc = json.loads(path.read_bytes().decode("utf-8-sig"))
+    except (OSError, ValueError, RecursionError):
+        return False
+    return isinstance(doc, dict) and (
+        {"algo", "values", "tune"} <= doc.keys() or {"algo", "mode", "evaluations"} <= doc.keys()
+    )
+
+
+def check_outputs(out: Path, algo: str, force: bool) -> None:
+    """Before the search: every file tune will write can be written, and none that exists is
+    another tool's or read-only unless ``force`` (the rule presets.save applies at the end)."""
+    import os
+
+    from app.commands.options import UsageError
+    from app.fileio import check_output
+
+    for path in outputs(out):
+        what = "--out" if path == out else f"--out {out}: its sibling"
+        check_output(path, what)
+        if force or not path.exists():
+            continue
+        if not _ours(path):
+            raise UsageError(
+                f"{what} {path}: exists and was not written by Alchemy AO Studio; pass --force "
+                "to replace it, or choose another --out"
+            )
+        mode = os.stat(path).st_mode & 0o777
+        if not mode & 0o222:
+            raise UsageError(
+                f"{what} {path}: is read-only (mode {mode:03o}); pass --force to replace it"
+            )
+
+
 def run(args) -> int:
+    from app import DEFAULT_SCENE
     from app.analysis import sweep, tune
     from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context
@@ -143,12 +192,16 @@ def run(args) -> int:
         flag = "--budget-ms" if args.budget_ms is not None else "--target-error"
         raise UsageError(f"{flag} {limit}: must be > 0")
     space = sweep.parse_grid(args.space) if args.space else None
+    # The scene's name is its file's stem (app/scene.py): the default --out is known now, so
+    # every output is checked before the search, not after it.
+    stem = Path(args.scene).stem if args.scene else DEFAULT_SCENE.stem
+    out = args.out or Path("out") / f"tuned-{stem}.json"
+    check_outputs(out, args.algo, args.force)
 
     def say(text: str) -> None:
         print(text, file=sys.stderr)
 
     scene, camera, base = scene_setup(args, say=say)
-    out = args.out or Path("out") / f"tuned-{scene.name}.json"
     ctx = create_context()
     try:
         result = tune.tune(
@@ -181,6 +234,7 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
     """The answers as presets (Alchemy) or plain JSON, and the report; returns the paths."""
     from app import presets
     from app.algorithms import SHARED_LATTICE, owner_of
+    from app.fileio import atomic_write_text
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -233,9 +287,9 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
                 for k in ans.params
                 if owner_of(k) == result.algo or k in SHARED_LATTICE
             }
-            path.write_text(
-                json.dumps({"algo": result.algo, "values": values, "tune": note}, indent=2) + "\n"
-            )
+            doc = {"algo": result.algo, "values": values, "tune": note}
+            doc["generator"] = presets.generator()
+            atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
         written.append(path)
     report = {
         "algo": result.algo,
@@ -247,8 +301,9 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
         "fitted": result.fitted.as_dict(),
         "shipped": result.shipped.as_dict(),
         "evaluations": [e.as_dict() for e in result.evaluations],
+        "generator": presets.generator(),
     }
     rpath = sibling(out, ".report.json")
-    rpath.write_text(json.dumps(report, indent=1, default=str) + "\n")
+    atomic_write_text(rpath, json.dumps(report, indent=1, default=str) + "\n")
     written.append(rpath)
     return written
