@@ -38,16 +38,11 @@ def tap_offsets(taps: np.ndarray, phi: np.ndarray, r_px: np.ndarray) -> np.ndarr
     return (radius[:, None] * np.stack([dx, dy], 1)).astype(f32)
 
 
-def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float, px_scale=1.0):
-    """Raw A, samples per pixel and the ambiguity mask, each (h, w), GL row order.
-    ``px_scale`` = output height / 720 (the "px at 720p" radii)."""
+def _alchemy_setup(position, params, proj_scale, px_scale):
+    """The per-pixel part of alchemy.frag before its taps: (valid, r′, fade, bands, n,
+    ambiguous), each (h·w,), GL row order."""
     h, w, _ = position.shape
-    ys, xs = np.mgrid[0:h, 0:w]
-    xs, ys = xs.ravel(), ys.ravel()
     C4 = position.reshape(-1, 4)
-    n_C = normal.reshape(-1, 4)[:, :3]
-    A = np.ones(h * w, f32)
-    spp = np.zeros(h * w, f32)
     ambiguous = np.zeros(h * w, bool)
     d = -C4[:, 2]
     valid = (C4[:, 3] != 0) & (d > 0)
@@ -70,11 +65,20 @@ def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float,
     else:
         bands = np.full(h * w, B)
     n = np.array(counts)[bands - 1]
-    spiral = spiral_taps(params["s"], B)
+    return valid, r_px, fade, bands, n, ambiguous
+
+
+def alchemy_taps(position, params, proj_scale, px_scale=1.0):
+    """alchemy.frag's taps, tap by tap: yields (i, idx, Q, inside, ambiguous) for tap i of the
+    pixels ``idx`` (flat GL-row indices) that take it, Q their (m, 2) texels, ``inside`` on
+    the frame, ``ambiguous`` within AMBIGUOUS_PX of a texel edge."""
+    h, w, _ = position.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    xs, ys = xs.ravel(), ys.ravel()
+    valid, r_px, _, bands, n, _ = _alchemy_setup(position, params, proj_scale, px_scale)
+    spiral = spiral_taps(params["s"], params["max_bands"])
     phi = rotation(xs, ys)
     S = np.stack([xs, ys], 1).astype(f32) + f32(0.5)
-    total = np.zeros(h * w, f32)
-    beta, eps, r = f32(params["beta"]), f32(params["epsilon"]), f32(params["r"])
     for i in range(params["s"]):
         m = valid & (i < n)
         if not m.any():
@@ -85,20 +89,34 @@ def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float,
         amb = np.any((frac < AMBIGUOUS_PX) | (frac > 1 - AMBIGUOUS_PX), axis=1)
         Q = np.floor(q).astype(int)
         inside = (Q[:, 0] >= 0) & (Q[:, 1] >= 0) & (Q[:, 0] < w) & (Q[:, 1] < h)
-        P = np.zeros((m.sum(), 4), f32)
+        yield i, np.flatnonzero(m), Q, inside, amb
+
+
+def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float, px_scale=1.0):
+    """Raw A, samples per pixel and the ambiguity mask, each (h, w), GL row order.
+    ``px_scale`` = output height / 720 (the "px at 720p" radii)."""
+    h, w, _ = position.shape
+    C4 = position.reshape(-1, 4)
+    n_C = normal.reshape(-1, 4)[:, :3]
+    A = np.ones(h * w, f32)
+    spp = np.zeros(h * w, f32)
+    valid, _, fade, _, n, ambiguous = _alchemy_setup(position, params, proj_scale, px_scale)
+    total = np.zeros(h * w, f32)
+    beta, eps, r = f32(params["beta"]), f32(params["epsilon"]), f32(params["r"])
+    for _, idx, Q, inside, amb in alchemy_taps(position, params, proj_scale, px_scale):
+        P = np.zeros((len(idx), 4), f32)
         P[inside] = position[Q[inside, 1], Q[inside, 0]]
         use = inside & (P[:, 3] != 0)
-        C = C4[m, :3]
+        C = C4[idx, :3]
         v = P[:, :3] - C
         vv = np.sum(v * v, axis=1, dtype=f32)
-        num = np.sum(v * n_C[m], axis=1, dtype=f32) + C[:, 2] * beta
+        num = np.sum(v * n_C[idx], axis=1, dtype=f32) + C[:, 2] * beta
         ok = use & (num > 0)
         if params["radius_cutoff"]:
             ok &= vv < r * r
-            amb |= use & (np.abs(vv - r * r) < 1e-5 * r * r)
+            amb = amb | (use & (np.abs(vv - r * r) < 1e-5 * r * r))
         with np.errstate(divide="ignore", invalid="ignore"):
             term = np.where(ok, num / (vv + eps), f32(0))
-        idx = np.flatnonzero(m)
         total[idx] += term.astype(f32)
         ambiguous[idx] |= amb
     sigma, k = f32(params["sigma"]), f32(params["k"])
@@ -108,6 +126,24 @@ def alchemy(position: np.ndarray, normal: np.ndarray, params, proj_scale: float,
     A[valid] = (f32(1) + (a - f32(1)) * fade)[valid]
     spp[valid] = n[valid]
     return A.reshape(h, w), spp.reshape(h, w), ambiguous.reshape(h, w)
+
+
+def alchemy_floor(position, encoded, params, proj_scale, px_scale=1.0):
+    """What alchemy.frag's FETCH_ONLY floor writes in .x, (h, w), GL rows: where the pass
+    takes samples, the stored normal's two values plus the z of every tap on the frame (sky
+    z = 0); elsewhere 1. ``position``: the points rebuilt from z (read_gbuffer, GL rows; z
+    in .z), ``encoded`` (h, w, 2): the stored normal values. Also the ambiguity mask."""
+    h, w, _ = position.shape
+    z = position[..., 2]
+    total = np.ones(h * w, np.float64)
+    valid, *_, ambiguous = _alchemy_setup(position, params, proj_scale, px_scale)
+    total[valid] = encoded.reshape(-1, 2)[valid].sum(1)
+    for _, idx, Q, inside, amb in alchemy_taps(position, params, proj_scale, px_scale):
+        zq = np.zeros(len(idx))
+        zq[inside] = z[Q[inside, 1], Q[inside, 0]]
+        total[idx] += zq
+        ambiguous[idx] |= amb
+    return total.reshape(h, w), ambiguous.reshape(h, w)
 
 
 def gauss(radius: int) -> np.ndarray:
@@ -154,3 +190,28 @@ def bilateral_axis(ao, position, normal, params, axis, proj_info) -> np.ndarray:
         wsum += wt
     out = np.clip(total / wsum, 0, 1).astype(f32)
     return np.where(sky | (R == 0), ao, out)
+
+
+def bilateral_floor_axis(az, encoded, params, axis) -> np.ndarray:
+    """What one axis of bilateral.frag's FETCH_ONLY floor writes in .x, (h, w), GL rows, from
+    its (h, w, 2) input (a, z) and the stored normal values: on geometry (z finite, < 0) the
+    normal's two values plus a + z of every tap on the frame (+ the tap's normal values with
+    filter_normals); elsewhere the input a."""
+    h, w, _ = az.shape
+    R, step = params["filter_radius"], params["filter_step"]
+    z = az[..., 1].astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        geometry = (z < 0) & np.isfinite(z) & (R > 0)
+    total = encoded.sum(-1).astype(np.float64)
+    ys, xs = np.mgrid[0:h, 0:w]
+    for t in range(-R, R + 1):
+        if t == 0:
+            continue
+        qx, qy = xs + axis[0] * t * step, ys + axis[1] * t * step
+        inside = (qx >= 0) & (qy >= 0) & (qx < w) & (qy < h)
+        qx, qy = np.clip(qx, 0, w - 1), np.clip(qy, 0, h - 1)
+        tap = az[qy, qx].sum(-1).astype(np.float64)
+        if params["filter_normals"]:
+            tap += encoded[qy, qx].sum(-1)
+        total += np.where(inside, tap, 0.0)
+    return np.where(geometry, total, az[..., 0])

@@ -114,6 +114,13 @@ def test_bench_json_contract(gl, capsys):
     }
     for t in doc["passes"].values():
         assert 0 < t["min_ms"] <= t["median_ms"] <= t["max_ms"]
+        assert isinstance(t["io_words_per_pixel"], float) and t["io_words_per_pixel"] > 0
+    p = doc["passes"]
+    # every AO pixel reads its z and writes (A, z) and spp; the filter reads and writes (a, z)
+    # on both axes; the G-buffer writes 3 words where it covers
+    assert p["alchemy.ao"]["io_words_per_pixel"] >= 4 and p["hbao.ao"]["io_words_per_pixel"] >= 4
+    assert p["alchemy.filter"]["io_words_per_pixel"] >= 8
+    assert 0 < p["gbuffer"]["io_words_per_pixel"] <= 3
 
 
 def test_bench_rejects_unknown_algo(capsys):
