@@ -1,6 +1,8 @@
 """sweep and tune: well-formed outputs on a tiny grid at 160×90, the Pareto front is
-non-dominated, tune honours its budget and its target on the gear stage, and the cached
-reference is reused by a second run."""
+non-dominated (costs compared by their spreads), timing interleaved over rounds gives the
+same front whichever order the grid lists its values in while a machine drifts, tune
+honours its budget and its target on the gear stage, and the cached reference is reused by a
+second run."""
 
 from __future__ import annotations
 
@@ -71,6 +73,149 @@ def test_pareto_front_is_exactly_the_non_dominated_points(points):
     assert times == sorted(times) and errors == sorted(errors, reverse=True)
 
 
+def interval_dominated(a, b) -> bool:
+    """b = (lo, hi, error) dominates a: at least as accurate and clearly faster, or of
+    overlapping cost and more accurate (app/analysis/sweep.py)."""
+    if b[2] > a[2]:
+        return False
+    if b[1] < a[0]:
+        return True
+    return not a[1] < b[0] and b[2] < a[2]
+
+
+spread_point = st.tuples(
+    st.integers(0, 12).map(float),  # median
+    st.integers(0, 3).map(float),  # below the median
+    st.integers(0, 3).map(float),  # above it
+    st.one_of(st.integers(0, 5).map(float), st.floats(0, 1, allow_nan=False)),  # error
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(spread_point, max_size=25))
+def test_pareto_front_with_spreads_dominates_every_other_point_and_none_of_its_own(raw):
+    xy = [(t, e) for t, _, _, e in raw]
+    spreads = [(t - below, t + above) for t, below, above, _ in raw]
+    box = [(lo, hi, e) for (lo, hi), (_, e) in zip(spreads, xy, strict=True)]
+    front = sweep.pareto_front(xy, spreads)
+    assert len(front) == len(set(front))
+    off = set(range(len(raw))) - set(front)
+    # Every point off the front is dominated by a point on it; no front point by another.
+    assert all(any(interval_dominated(box[i], box[j]) for j in front) for i in off)
+    assert not any(interval_dominated(box[i], box[j]) for i in front for j in front if i != j)
+    # Along the front (by median cost) the error never rises, and two front points of
+    # overlapping cost are equally accurate.
+    assert [xy[i][0] for i in front] == sorted(xy[i][0] for i in front)
+    errors = [xy[i][1] for i in front]
+    assert errors == sorted(errors, reverse=True)
+    for i, j in itertools.combinations(front, 2):
+        if not (box[i][1] < box[j][0] or box[j][1] < box[i][0]):
+            assert xy[i][1] == xy[j][1]
+    # Zero-width spreads are the plain rule.
+    assert sweep.pareto_front(xy, [(t, t) for t, _ in xy]) == sweep.pareto_front(xy)
+
+
+def test_overlapping_costs_count_as_equal_and_the_more_accurate_wins():
+    # (median, error) and IQRs: a and b overlap, b is more accurate; c is clearly slower
+    # than a but not than b; d clearly faster than all, less accurate.
+    xy = [(10.0, 0.05), (10.6, 0.04), (12.0, 0.03), (6.0, 0.09)]
+    iqr = [(9.5, 10.5), (10.0, 11.5), (11.0, 13.0), (5.5, 6.5)]
+    assert sweep.pareto_front(xy) == [3, 0, 1, 2]  # the medians alone: all four
+    # With spreads: c beats b (overlap, more accurate), b beats a; a is clearly faster than
+    # c, but the front is built from c down, and b, off it, does not remove a.
+    assert sweep.pareto_front(xy, iqr) == [3, 0, 2]
+    # Without c, b is on the front, and a (of overlapping cost, less accurate) is not.
+    assert sweep.pareto_front(xy[:2] + xy[3:], iqr[:2] + iqr[3:]) == [2, 1]
+    # Equal error within the spread: both stay (neither is clearly faster).
+    assert sweep.pareto_front([(10.0, 0.05), (10.5, 0.05)], [(9, 11), (10, 12)]) == [0, 1]
+
+
+def test_interleaved_timing_visits_every_setting_once_a_round_alternating_order():
+    order = []
+    frames = sweep.interleaved(3, lambda i: order.append(i) or [{"x.ao": float(i)}], 4)
+    assert order == [0, 1, 2, 2, 1, 0, 0, 1, 2, 2, 1, 0]
+    assert [len(f) for f in frames] == [4, 4, 4]
+    frames = [{"a.ao": 1.0, "a.filter": 10.0, "gbuffer": 5.0}, {"a.ao": 3.0, "a.filter": 12.0}]
+    frames += [{"a.ao": 2.0, "a.filter": 20.0, "b.ao": 99.0}]
+    c = sweep.cost_of(frames, "a")
+    assert c.median == 2.0 + 12.0 and c.min == 11.0 and c.max == 23.0
+    assert c.q1 == pytest.approx(1.5 + 11.0) and c.q3 == pytest.approx(2.5 + 16.0)
+    assert c.samples == (11.0, 15.0, 22.0) and c.gbuffer == 5.0
+    assert c.min <= c.q1 <= c.median <= c.q3 <= c.max
+
+
+def true_cost(p: Params) -> float:
+    """A cost model: s costs 30 % per doubling, the filter radius next to nothing (and a
+    wider one a little less: within any machine's noise, but not within a drift's)."""
+    return 10.0 * 1.3 ** math.log2(p.s / 4) - 0.03 * p.filter_radius
+
+
+def drifting_timer(frames: int):
+    """``true_cost`` on a machine that slows down by 30 % over the run (call ``t`` of
+    ``frames``), with a 1 % jitter."""
+    calls = [0]
+
+    def timer(algo, p: Params) -> float:
+        t = calls[0]
+        calls[0] += 1
+        return true_cost(p) * (1.0 + 0.3 * t / frames) * (1.0 + 0.01 * math.sin(12.9898 * t))
+
+    return timer
+
+
+def test_the_same_sweep_in_both_grid_orders_gives_the_same_front_on_a_drifting_machine(gear):
+    from app.gl.context import create_context
+
+    base = Params(scene_defaults(gear.diagonal))
+    orders = (
+        {"s": [4, 8, 16], "filter_radius": [2, 6]},
+        {"s": [16, 8, 4], "filter_radius": [6, 2]},
+    )
+    ctx = create_context()
+
+    def fronts(rounds, repeat):
+        """(front by spreads, front by medians alone) of a sweep, for each grid order."""
+        out = []
+        for grid in orders:
+            res = sweep.run_sweep(
+                ctx,
+                gear,
+                gear.cameras[0],
+                SIZE,
+                base,
+                ("alchemy",),
+                grid,
+                rays=8,
+                calibrate=False,
+                rounds=rounds,
+                repeat=repeat,
+                timer=drifting_timer(6 * rounds * repeat),
+                progress=False,
+                say=lambda *_: None,
+            )
+            assert res.meta["rounds"] == rounds and res.meta["timing"] == "model (timer=)"
+            assert all(len(p.time_samples_ms) == rounds * repeat for p in res.points)
+            label = [p.label() for p in res.points]
+            plain = sweep.pareto_front([(p.time_ms, p.shipped.rmse) for p in res.points])
+            out.append((sorted(label[i] for i in res.front), sorted(label[i] for i in plain)))
+        return out
+
+    try:
+        (fwd, fwd_plain), (rev, rev_plain) = fronts(rounds=5, repeat=1)
+        # The old measurement: every frame of a point before the next point (3 frames).
+        (seq, seq_plain), (seq_rev, seq_rev_plain) = fronts(rounds=1, repeat=3)
+    finally:
+        ctx.release()
+    # Interleaved, with costs compared by their spreads: the same front in both orders, the
+    # most accurate filter radius at each s (the radii differ by less than the spread).
+    assert fwd == rev
+    assert fwd == sorted(f"s={s}, filter_radius=2" for s in (4, 8, 16))
+    # The old sequential timing follows the grid's order, whichever rule reads it ...
+    assert seq_plain != seq_rev_plain and seq != seq_rev
+    # ... and interleaving alone, read by the medians, still does (the drift within a round).
+    assert fwd_plain != rev_plain
+
+
 def test_grid_names_apply_to_their_algorithm():
     grid = sweep.parse_grid(["s=4,8", "vo_samples=6,12", "filter_radius=2,4", "ao_scale=1,0.5"])
     assert grid == {
@@ -115,6 +260,8 @@ SWEEP_ARGS = [
     "8",
     "--repeat",
     "1",
+    "--rounds",
+    "2",
 ]
 
 
@@ -138,9 +285,18 @@ def test_sweep_writes_points_plot_and_front_and_reuses_the_reference(
         "calibrated_rmse",
         "front",
         "upsample_ms",
+        "time_min_ms",
+        "time_max_ms",
+        "time_q1_ms",
+        "time_q3_ms",
+        "time_iqr_ms",
+        "time_frames",
     } <= set(rows[0])
+    # The older columns keep their places; the spread's new ones come after them.
+    assert list(rows[0])[-4:] == ["time_q1_ms", "time_q3_ms", "time_iqr_ms", "time_frames"]
     doc = json.loads((out / "points.json").read_text())
     assert doc["size"] == [160, 90] and doc["renderer"] and doc["repeat"] == 1
+    assert doc["rounds"] == 2 and "interleaved" in doc["timing_order"]
     assert not any(r["from_cache"] for v in doc["reference"].values() for r in v.values())
     pts = doc["points"]
     assert len(pts) == 8
@@ -150,9 +306,17 @@ def test_sweep_writes_points_plot_and_front_and_reuses_the_reference(
         assert abs(s["signed"]) <= s["rmse"] + 1e-12 and 0 < c["rmse"] < 1
         assert float(r["rmse"]) == pytest.approx(s["rmse"], abs=1e-5)
         assert (p["settings"]["ao_scale"] == 0.5) == ("upsample" in str(p["passes_ms"]))
-    # The front is what pareto_front says of the points, and each is on it in the CSV.
+        lo, q1, t, q3, hi = (p[f"time_{k}ms"] for k in ("min_", "q1_", "", "q3_", "max_"))
+        assert 0 < lo <= q1 <= t <= q3 <= hi and p["time_iqr_ms"] == pytest.approx(q3 - q1)
+        assert len(p["time_samples_ms"]) == 2 and int(r["time_frames"]) == 2
+        assert float(r["time_q1_ms"]) == pytest.approx(q1, rel=1e-3)
+    # The front is what pareto_front says of the points, costs compared by their IQRs, and
+    # each is on it in the CSV; read back from the JSON, the same front.
     xy = [(p["time_ms"], p["shipped"]["rmse"]) for p in pts]
-    assert sorted(doc["front"]) == sorted(sweep.pareto_front(xy))
+    iqr = [(p["time_q1_ms"], p["time_q3_ms"]) for p in pts]
+    assert sorted(doc["front"]) == sorted(sweep.pareto_front(xy, iqr))
+    back = sweep.points_from_json(doc)
+    assert sorted(sweep.mark_fronts(back)) == sorted(doc["front"])
     assert [int(r["front"]) for r in rows] == [int(i in doc["front"]) for i in range(8)]
     assert "Pareto front" in printed and printed.count("\n") >= 3 + len(doc["front"])
     img = np.asarray(Image.open(out / "pareto.png").convert("RGB"))

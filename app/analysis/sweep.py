@@ -2,11 +2,23 @@
 
 For every algorithm and every combination of the grid's values that applies to it, one point:
 
-- **time**: :func:`app.analysis.bench.time_passes` on the main camera (``warmup`` untimed
-  frames, then ``repeat`` timed ones, 1 and 3 by default); the point's cost ``time_ms`` is the
-  sum of the medians of the algorithm's own passes: AO and filter, and at ``ao_scale = 0.5``
-  the half-resolution copy (``downsample``) and the upsample. The G-buffer is shared by every
-  algorithm and every setting, so it is reported apart (``gbuffer_ms``), not in the cost.
+- **time**, measured round-robin once every point is scored (:func:`interleaved`): scoring
+  renders each point ``warmup`` untimed frames (1) on the main view and one on the
+  calibration view, which also warms it up (shaders compiled, targets allocated); then
+  ``rounds`` rounds (5 by default), each of which times every point for ``repeat`` frames
+  (1) with :func:`app.analysis.bench.time_passes`: round 1 in the grid's order, round 2 in
+  the reverse order, and so on alternating. Slow drift of the machine (other jobs on shared
+  cores, clocks) then lands on every point alike instead of on whichever points the grid
+  lists last. The point's cost ``time_ms`` is the sum of the medians, over its
+  ``rounds × repeat`` timed frames, of the algorithm's own passes: AO and filter, and at
+  ``ao_scale = 0.5`` the half-resolution copy (``downsample``) and the upsample. Its
+  **spread**: ``time_min_ms``, ``time_max_ms`` and the quartiles ``time_q1_ms``,
+  ``time_q3_ms`` (numpy's linear interpolation between order statistics), each taken per
+  pass over the same frames and summed over the passes like the medians, so
+  ``time_min_ms ≤ time_q1_ms ≤ time_ms ≤ time_q3_ms ≤ time_max_ms``; ``time_iqr_ms`` =
+  q3 − q1, the interquartile range; ``time_samples_ms`` the per-frame totals as timed.
+  The G-buffer is shared by every algorithm and every setting, so it is reported apart
+  (``gbuffer_ms``, its median), not in the cost.
 - **error** of the filtered AO against the ray-traced truth of the falloff the method implies
   (each registry entry's ``truth``, app/algorithms.py, as in the ``compare`` command): RMSE,
   SSIM, mean signed error (negative = too dark), MAE, PSNR over the scene pixels, *as
@@ -23,11 +35,22 @@ Grid names come from the parameter table (:mod:`app.params`); each applies to th
 whose stage consumes it (``s``, ``max_bands``, ``r``, ``sigma`` … to Alchemy, ``vo_*`` to VO,
 ``hbao_*`` to HBAO) and the rest (``filter_radius``, ``ao_scale``, ``depth`` …) to all.
 
-The Pareto front: the points no other point beats on both time and error
-(:func:`pareto_front`), over all algorithms together and per algorithm. Outputs
-(:func:`write_outputs`): ``points.csv``, ``points.json``, ``pareto.png``
-(:func:`app.analysis.plot.plot_pareto`, drawn with Pillow) and the front as a text table
-(:func:`front_table`).
+The Pareto front (:func:`pareto_front`), over all algorithms together and per algorithm,
+where two costs count as different only where their spreads do not overlap. A point's cost
+interval is its interquartile range [q1, q3]. b dominates a when b is at least as accurate
+and *clearly* faster (b's interval entirely below a's: q3_b < q1_a), or when the intervals
+overlap (equally fast within the spread) and b is more accurate; a point that is clearly
+faster is never dominated by a slower one, however accurate. The front is built from the
+most accurate point down: a point joins it unless a point already on it dominates it. (Costs
+that overlap are not transitive, so "dominated by any point" could drop a whole stretch of
+cheap points each overlapping a slightly slower, more accurate one; built this way, every
+point off the front is dominated by one on it, and no front point by another.) A point with
+no spread (one timed frame) has the interval [t, t], and the rule is then the plain one: no
+worse in both, better in one.
+
+Outputs (:func:`write_outputs`): ``points.csv``, ``points.json``, ``pareto.png``
+(:func:`app.analysis.plot.plot_pareto`, drawn with Pillow, the spreads as horizontal error
+bars) and the front as a text table (:func:`front_table`).
 """
 
 from __future__ import annotations
@@ -56,6 +79,7 @@ from app.pipeline import Pipeline
 
 CALIBRATION_ORBIT_DEG = 25.0
 METRICS = ("rmse", "calibrated_rmse")
+ROUNDS = 5  # interleaved timing rounds per point (module doc)
 # Short names for the plot's labels of front points.
 SHORT = {
     "filter_radius": "R",
@@ -156,7 +180,7 @@ def make_view(
 # -- one point ----------------------------------------------------------------------------------
 @dataclass
 class Point:
-    """One algorithm at one setting: cost (ms), shipped and calibrated error."""
+    """One algorithm at one setting: cost (ms) with its spread, shipped and calibrated error."""
 
     algo: str
     settings: dict[str, Any]
@@ -171,6 +195,9 @@ class Point:
     front: bool = False  # on the front of every algorithm together
     algo_front: bool = False  # on this algorithm's own front
     extra: dict[str, Any] = field(default_factory=dict)
+    time_q1_ms: float = math.nan  # quartiles of the cost (module doc); NaN: not measured
+    time_q3_ms: float = math.nan
+    time_samples_ms: list[float] = field(default_factory=list)  # per-frame totals, as timed
 
     def error(self, metric: str = "rmse") -> float:
         if metric == "rmse":
@@ -178,6 +205,12 @@ class Point:
         if metric == "calibrated_rmse":
             return self.calibrated.rmse if self.calibrated is not None else math.nan
         raise ValueError(f"metric {metric!r}: must be one of {', '.join(METRICS)}")
+
+    def cost_interval(self) -> tuple[float, float]:
+        """[q1, q3] of the cost: what the front compares (module doc); [t, t] without them."""
+        if math.isfinite(self.time_q1_ms) and math.isfinite(self.time_q3_ms):
+            return self.time_q1_ms, self.time_q3_ms
+        return self.time_ms, self.time_ms
 
     def label(self) -> str:
         return ", ".join(f"{k}={_fmt(v)}" for k, v in self.settings.items()) or "(base)"
@@ -192,6 +225,10 @@ class Point:
             "time_ms": self.time_ms,
             "time_min_ms": self.time_min_ms,
             "time_max_ms": self.time_max_ms,
+            "time_q1_ms": self.time_q1_ms,
+            "time_q3_ms": self.time_q3_ms,
+            "time_iqr_ms": self.time_q3_ms - self.time_q1_ms,
+            "time_samples_ms": list(self.time_samples_ms),
             "gbuffer_ms": self.gbuffer_ms,
             "passes_ms": dict(self.passes),
             "shipped": self.shipped.as_dict(),
@@ -221,21 +258,93 @@ def algo_time(timing, algo: str) -> tuple[float, float, float, dict[str, float]]
     return med, lo, hi, {n: timing.passes[n].median_ms for n in names}
 
 
-def measure(
+@dataclass(frozen=True)
+class Cost:
+    """A setting's cost over its timed frames (ms): each statistic taken per pass and summed
+    over the algorithm's own passes (module doc); ``samples`` the per-frame totals."""
+
+    median: float
+    min: float
+    max: float
+    q1: float
+    q3: float
+    passes: dict[str, float]  # per-pass medians
+    samples: tuple[float, ...]
+    gbuffer: float = math.nan  # median of the G-buffer pass, when timed
+
+    @property
+    def iqr(self) -> float:
+        return self.q3 - self.q1
+
+    def interval(self) -> tuple[float, float]:
+        return self.q1, self.q3
+
+
+def own_passes(names, algo: str) -> list[str]:
+    """The passes of a frame that are ``algo``'s cost (its own, and the shared half-size copy)."""
+    return [n for n in names if n.startswith(algo + ".") or n == "downsample"]
+
+
+def cost_of(frames: Sequence[Mapping[str, float]], algo: str) -> Cost:
+    """The :class:`Cost` of ``algo`` from timed frames (each: pass name → ms)."""
+    if not frames:
+        raise ValueError("cost_of: no timed frames")
+    names = own_passes(dict.fromkeys(n for f in frames for n in f), algo)
+    per = {n: np.array([f[n] for f in frames if n in f], dtype=float) for n in names}
+    q1 = q3 = 0.0
+    for v in per.values():
+        a, b = np.percentile(v, [25, 75])
+        q1, q3 = q1 + float(a), q3 + float(b)
+    g = [f["gbuffer"] for f in frames if "gbuffer" in f]
+    return Cost(
+        median=sum(float(np.median(v)) for v in per.values()),
+        min=sum(float(v.min()) for v in per.values()),
+        max=sum(float(v.max()) for v in per.values()),
+        q1=q1,
+        q3=q3,
+        passes={n: float(np.median(v)) for n, v in per.items()},
+        samples=tuple(float(sum(f.get(n, 0.0) for n in names)) for f in frames),
+        gbuffer=float(np.median(g)) if g else math.nan,
+    )
+
+
+def interleaved(
+    n: int,
+    time_one: Callable[[int], Sequence[Mapping[str, float]]],
+    rounds: int,
+    on_visit: Callable[[int, int], Any] | None = None,
+) -> list[list[Mapping[str, float]]]:
+    """Time ``n`` settings round-robin: each of ``rounds`` rounds calls ``time_one(i)`` (the
+    timed frames of setting i) once for every i, in order on rounds 1, 3, … and in reverse on
+    rounds 2, 4, …; returns each setting's frames, in the order timed. ``on_visit(round, i)``
+    is called before each visit (progress)."""
+    if rounds < 1:
+        raise ValueError(f"rounds = {rounds}: must be >= 1")
+    frames: list[list[Mapping[str, float]]] = [[] for _ in range(n)]
+    for k in range(rounds):
+        for i in range(n) if k % 2 == 0 else reversed(range(n)):
+            if on_visit is not None:
+                on_visit(k, i)
+            frames[i].extend(time_one(i))
+    return frames
+
+
+def score(
     pipe: Pipeline,
     algo: str,
     params: Params,
     main: View,
     calibration: View | None = None,
     *,
-    repeat: int = 3,
     warmup: int = 1,
     settings: Mapping[str, Any] | None = None,
 ) -> Point:
-    """Time ``algo`` at ``params`` on the main view and score it (module doc)."""
+    """Render ``algo`` at ``params`` (``warmup`` frames, at least 1, on the main view) and
+    score the last frame; the cost is left NaN, for :func:`interleaved` to measure."""
     pipe.set_params(params)
-    timing = time_passes(pipe, main.camera, (algo,), repeat=repeat, warmup=warmup)
-    est = pipe.read_ao("filtered", algo=algo)  # the last timed frame: the main view
+    for _ in range(max(1, warmup)):
+        pipe.render(main.camera, algos=(algo,))
+    est = pipe.read_ao("filtered", algo=algo)
     truth = main.truth[REGISTRY[algo].truth]
     shipped = metrics.evaluate(est, truth, main.mask, with_flip=False)
     calibrated = gain = None
@@ -249,56 +358,96 @@ def measure(
             calibrated = metrics.evaluate(est, truth, main.mask, gain=gain, with_flip=False)
         except ValueError:  # no obscurance at all to scale
             gain, calibrated = None, shipped
-    med, lo, hi, passes = algo_time(timing, algo)
-    return Point(
-        algo,
-        dict(settings or {}),
-        med,
-        lo,
-        hi,
-        timing.passes["gbuffer"].median_ms if "gbuffer" in timing.passes else math.nan,
-        passes,
-        shipped,
-        calibrated,
-        gain,
-    )
+    nan = math.nan
+    return Point(algo, dict(settings or {}), nan, nan, nan, nan, {}, shipped, calibrated, gain)
+
+
+def set_cost(point: Point, cost: Cost) -> Point:
+    """Write a measured :class:`Cost` into the point."""
+    point.time_ms, point.time_min_ms, point.time_max_ms = cost.median, cost.min, cost.max
+    point.time_q1_ms, point.time_q3_ms = cost.q1, cost.q3
+    point.time_samples_ms = list(cost.samples)
+    point.passes = dict(cost.passes)
+    point.gbuffer_ms = cost.gbuffer
+    return point
+
+
+def timed_frames(pipe: Pipeline, camera: Camera, algo: str, repeat: int) -> list[dict[str, float]]:
+    """``repeat`` timed frames of ``algo`` at the pipeline's current settings, no warm-up
+    (each: pass name → ms, from :func:`app.analysis.bench.time_passes`)."""
+    out = []
+    for _ in range(repeat):
+        timing = time_passes(pipe, camera, (algo,), repeat=1, warmup=0)
+        out.append({name: t.median_ms for name, t in timing.passes.items()})
+    return out
 
 
 # -- the Pareto front ---------------------------------------------------------------------------
-def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]:
-    """Indices of the non-dominated points, in order of time: minimise both coordinates;
-    a dominates b when a is no worse in both and better in one. Equal points are both kept;
-    points with a NaN coordinate are never on the front."""
+def dominates(b: tuple[float, float, float], a: tuple[float, float, float]) -> bool:
+    """Whether b = (lo, hi, error) dominates a (module doc): b at least as accurate and
+    clearly faster (hi_b < lo_a), or of overlapping cost and more accurate."""
+    b_lo, b_hi, b_err = b
+    a_lo, a_hi, a_err = a
+    if b_err > a_err:
+        return False
+    if b_hi < a_lo:  # clearly faster, at least as accurate
+        return True
+    overlap = not a_hi < b_lo  # (and not b_hi < a_lo, checked above)
+    return overlap and b_err < a_err
+
+
+def pareto_front(
+    points: Sequence[tuple[float, float]],
+    spreads: Sequence[tuple[float, float]] | None = None,
+) -> list[int]:
+    """Indices of the front, in order of time: minimise both coordinates of (time, error).
+
+    ``spreads``: each point's cost interval (lo, hi), e.g. [q1, q3]; two costs differ only
+    where their intervals do not overlap (:func:`dominates`, module doc). The front is built
+    from the most accurate point down (ties: the lower time first), and a point joins it
+    unless a point already on it dominates it. Dominance through overlapping spreads is not
+    transitive (a and b of overlapping cost, b and c too, a clearly faster than c), so
+    "dominated by any point" could leave a range of budgets with no front point; the front
+    built this way is the one set whose points dominate every point off it and none of each
+    other. Without spreads (or where one is NaN) a point's interval is [time, time]: a
+    dominates b when a is no worse in both and better in one, and the front is exactly the
+    non-dominated points. Equal points are both kept; points with a NaN time or error are
+    never on the front."""
     ok = [i for i, (t, e) in enumerate(points) if not (math.isnan(t) or math.isnan(e))]
-    order = sorted(ok, key=lambda i: (points[i][0], points[i][1]))
-    front: list[int] = []
-    best = math.inf
-    for i in order:
+    box = {}
+    for i in ok:
         t, e = points[i]
-        if e < best:
+        lo, hi = (t, t) if spreads is None else spreads[i]
+        if math.isnan(lo) or math.isnan(hi):
+            lo, hi = t, t
+        box[i] = (min(lo, t), max(hi, t), e)
+    front: list[int] = []
+    for i in sorted(ok, key=lambda i: (points[i][1], points[i][0], i)):
+        if not any(dominates(box[j], box[i]) for j in front):
             front.append(i)
-            best = e
-        elif front and (t, e) == tuple(points[front[-1]]):
-            front.append(i)  # an exact duplicate of a front point is not dominated either
-    return front
+    return sorted(front, key=lambda i: (points[i][0], points[i][1], i))
 
 
 def mark_fronts(points: Sequence[Point], metric: str = "rmse") -> list[int]:
-    """Set ``front`` (all algorithms) and ``algo_front`` on each point; return the front."""
+    """Set ``front`` (all algorithms) and ``algo_front`` on each point; return the front.
+    Costs are compared by their spreads (:meth:`Point.cost_interval`, module doc)."""
     xy = [(p.time_ms, p.error(metric)) for p in points]
-    front = pareto_front(xy)
+    spreads = [p.cost_interval() for p in points]
+    front = pareto_front(xy, spreads)
     for i, p in enumerate(points):
         p.front = i in front
         p.algo_front = False
     for algo in {p.algo for p in points}:
         idx = [i for i, p in enumerate(points) if p.algo == algo]
-        for j in pareto_front([xy[i] for i in idx]):
+        for j in pareto_front([xy[i] for i in idx], [spreads[i] for i in idx]):
             points[idx[j]].algo_front = True
     return front
 
 
 # -- progress -----------------------------------------------------------------------------------
-def progress_bar(total: int, label: str = "sweep", enabled: bool | None = None, stream=None):
+def progress_bar(
+    total: int, label: str = "sweep", enabled: bool | None = None, stream=None, unit="point"
+):
     """A one-line tqdm bar on stderr: ``label: 25%|##   | 3/12 [00:20<01:00]  current``; shown
     when ``enabled``, or, when it is None, when the stream is a terminal. Set the current item
     with ``set_postfix_str``, count with ``update()``, end with ``close()``."""
@@ -307,7 +456,7 @@ def progress_bar(total: int, label: str = "sweep", enabled: bool | None = None, 
         desc=label,
         file=stream or sys.stderr,
         disable=None if enabled is None else not enabled,  # None: off unless a terminal
-        unit="point",
+        unit=unit,
         dynamic_ncols=True,
     )
 
@@ -335,14 +484,20 @@ def run_sweep(
     rays: int = 64,
     calibration_rays: int = 32,
     calibrate: bool = True,
-    repeat: int = 3,
+    repeat: int = 1,
     warmup: int = 1,
+    rounds: int = ROUNDS,
     metric: str = "rmse",
     programs=None,
     progress: bool | None = None,
+    timer: Callable[[str, Params], float] | None = None,
     say: Callable[[str], Any] = print,
 ) -> SweepResult:
-    """Every point of the grid for every algorithm (module doc)."""
+    """Every point of the grid for every algorithm (module doc): all scored first, then timed
+    in ``rounds`` interleaved rounds of ``repeat`` frames per point. ``timer(algo, params)
+    -> ms`` replaces the measured cost of one frame (a cost model for tests)."""
+    if repeat < 1 or rounds < 1:
+        raise ValueError(f"repeat = {repeat}, rounds = {rounds}: each must be >= 1")
     if metric not in METRICS:
         raise ValueError(f"metric {metric!r}: must be one of {', '.join(METRICS)}")
     if metric == "calibrated_rmse" and not calibrate:
@@ -386,23 +541,38 @@ def run_sweep(
             for name, r in v.refs.items():
                 how = "from the cache" if r.from_cache else f"traced in {r.seconds:.1f} s"
                 say(f"  {v.name}: reference {name} ({r.rays} rays) {how}")
-        bar = progress_bar(len(todo), "sweep", progress)
+        bar = progress_bar(len(todo) * (1 + rounds), "sweep", progress, unit="step")
         points = []
         for a, combo, params in todo:
-            bar.set_postfix_str(f"{a} {', '.join(f'{k}={_fmt(v)}' for k, v in combo.items())}")
+            bar.set_postfix_str(
+                f"score {a} {', '.join(f'{k}={_fmt(v)}' for k, v in combo.items())}"
+            )
             points.append(
-                measure(
+                score(
                     pipe,
                     a,
                     params,
                     views[0],
                     views[1] if calibrate else None,
-                    repeat=repeat,
                     warmup=warmup,
                     settings=combo,
                 )
             )
             bar.update()
+
+        def time_one(i: int) -> list[dict[str, float]]:
+            a, _, params = todo[i]
+            if timer is not None:
+                return [{f"{a}.ao": float(timer(a, params))} for _ in range(repeat)]
+            pipe.set_params(params)
+            return timed_frames(pipe, views[0].camera, a, repeat)
+
+        def visit(k: int, i: int) -> None:
+            bar.set_postfix_str(f"time, round {k + 1}/{rounds}")
+            bar.update()
+
+        for p, frames in zip(points, interleaved(len(todo), time_one, rounds, visit), strict=True):
+            set_cost(p, cost_of(frames, p.algo))
         bar.close()
         from app.gl.context import is_software, renderer_name
 
@@ -410,11 +580,22 @@ def run_sweep(
             "scene": scene.name,
             "size": list(size),
             "renderer": renderer_name(ctx),
-            "timing": "wall+finish" if is_software(ctx) else "gl_time_elapsed",
+            "timing": "model (timer=)"
+            if timer is not None
+            else ("wall+finish" if is_software(ctx) else "gl_time_elapsed"),
             "repeat": repeat,
             "warmup": warmup,
+            "rounds": rounds,
+            "timing_order": "interleaved: every point scored (warm-up), then rounds of "
+            "`repeat` timed frames per point, the grid's order on odd rounds, reversed on even",
             "time": "sum of the medians of the algorithm's own passes (AO, filter; at "
             "ao_scale 0.5 also downsample and upsample), G-buffer excluded",
+            "spread": "time_min_ms, time_max_ms, time_q1_ms, time_q3_ms: min, max, quartiles "
+            "(numpy linear) of each pass over the point's rounds x repeat frames, summed over "
+            "the passes; time_iqr_ms = q3 - q1; time_samples_ms: per-frame totals as timed",
+            "front_rule": "costs differ only where the [q1, q3] intervals do not overlap: a "
+            "point is dominated by one at least as accurate and clearly faster (q3 below its "
+            "q1), or of overlapping cost and more accurate",
             "metric": metric,
             "grid": {k: list(v) for k, v in grid.items()},
             "algos": list(algos),
@@ -473,6 +654,11 @@ CSV_FIELDS = (
     "calibrated_signed",
     "front",
     "algo_front",
+    # Added with the interleaved timing; after the older columns, which scripts rely on.
+    "time_q1_ms",
+    "time_q3_ms",
+    "time_iqr_ms",
+    "time_frames",
 )
 
 
@@ -502,6 +688,10 @@ def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
             "calibrated_signed": "" if p.calibrated is None else f"{p.calibrated.signed:+.5f}",
             "front": int(p.front),
             "algo_front": int(p.algo_front),
+            "time_q1_ms": f"{p.time_q1_ms:.4g}",
+            "time_q3_ms": f"{p.time_q3_ms:.4g}",
+            "time_iqr_ms": f"{p.time_q3_ms - p.time_q1_ms:.4g}",
+            "time_frames": len(p.time_samples_ms),
         }
         for c in pass_cols:
             key = next((k for k in p.passes if k.split(".", 1)[-1] == c), None)
@@ -572,6 +762,9 @@ def points_from_json(doc: Mapping[str, Any]) -> list[Point]:
         v["gain"] = d.get("gain")
         return metrics.Metrics(**v)
 
+    def num(p, k):
+        return math.nan if p.get(k) is None else p[k]
+
     return [
         Point(
             p["algo"],
@@ -579,28 +772,34 @@ def points_from_json(doc: Mapping[str, Any]) -> list[Point]:
             p["time_ms"],
             p["time_min_ms"],
             p["time_max_ms"],
-            math.nan if p.get("gbuffer_ms") is None else p["gbuffer_ms"],
+            num(p, "gbuffer_ms"),
             dict(p.get("passes_ms") or {}),
             m(p["shipped"]),
             m(p.get("calibrated")),
             p.get("gain"),
+            time_q1_ms=num(p, "time_q1_ms"),  # absent from files before the spreads
+            time_q3_ms=num(p, "time_q3_ms"),
+            time_samples_ms=list(p.get("time_samples_ms") or []),
         )
         for p in doc["points"]
     ]
 
 
 def front_table(points: Sequence[Point], metric: str = "rmse", which: str = "front") -> str:
-    """The points with ``which`` (front | algo_front) set, as a terminal table by time."""
+    """The points with ``which`` (front | algo_front) set, as a terminal table by time, with
+    each cost's interquartile range and min–max (the spread the front compares: module doc)."""
     rows = sorted((p for p in points if getattr(p, which)), key=lambda p: p.time_ms)
     head = (
-        f"{'algo':8s} {'time ms':>9s} {'min-max':>13s} {'RMSE':>7s} {'cal.RMSE':>8s} "
-        f"{'SSIM':>6s} {'signed':>7s}  settings"
+        f"{'algo':8s} {'time ms':>9s} {'IQR (q1-q3)':>13s} {'min-max':>13s} {'RMSE':>7s} "
+        f"{'cal.RMSE':>8s} {'SSIM':>6s} {'signed':>7s}  settings"
     )
     lines = [head, "-" * max(len(head), 72)]
     for p in rows:
         cal = "" if p.calibrated is None else f"{p.calibrated.rmse:.4f}"
+        q1, q3 = p.cost_interval()
         lines.append(
-            f"{p.algo:8s} {p.time_ms:9.2f} {p.time_min_ms:6.1f}-{p.time_max_ms:<6.1f} "
+            f"{p.algo:8s} {p.time_ms:9.2f} {q1:6.1f}-{q3:<6.1f} "
+            f"{p.time_min_ms:6.1f}-{p.time_max_ms:<6.1f} "
             f"{p.shipped.rmse:7.4f} {cal:>8s} {p.shipped.ssim:6.3f} {p.shipped.signed:+7.4f}  "
             f"{p.label()}"
         )

@@ -3,7 +3,8 @@
     aostudio sweep SCENE [camera options] [--size WxH] --algo alchemy,vo,hbao
                    --grid NAME=v1,v2,... [--grid ...] --out DIR
                    [--preset FILE] [--set ...] [--rays N] [--calibration-rays N]
-                   [--no-calibration] [--repeat N] [--metric rmse|calibrated_rmse]
+                   [--no-calibration] [--rounds N] [--repeat N]
+                   [--metric rmse|calibrated_rmse]
 
 See app/analysis/sweep.py for what is measured. Writes DIR/points.csv, DIR/points.json and
 DIR/pareto.png, and prints the Pareto front.
@@ -14,6 +15,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+ROUNDS = 5
+
 
 def register(sub) -> None:
     from app.commands.options import add_scene_options
@@ -22,10 +25,12 @@ def register(sub) -> None:
         "sweep",
         help="time and score a grid of settings against the ray-traced truth; Pareto front",
         description="For every algorithm and every combination of the --grid values that "
-        "applies to it: time per pass (median of --repeat runs after a warm-up) and error of "
-        "the filtered AO against the cached ray-traced reference (RMSE, SSIM, signed error; "
-        "as shipped and calibrated). Writes points.csv, points.json and pareto.png to --out "
-        "and prints the front.",
+        "applies to it: error of the filtered AO against the cached ray-traced reference "
+        "(RMSE, SSIM, signed error; as shipped and calibrated), and time per pass, measured "
+        "round-robin over --rounds rounds after every point's warm-up (median, quartiles, "
+        "min-max). Two costs count as different only where their interquartile ranges do "
+        "not overlap. Writes points.csv, points.json and pareto.png to --out and prints the "
+        "front.",
     )
     add_scene_options(p)
     p.add_argument(
@@ -70,11 +75,19 @@ def register(sub) -> None:
         help="skip the calibration view (no calibrated errors)",
     )
     p.add_argument(
+        "--rounds",
+        type=int,
+        default=ROUNDS,  # app.analysis.sweep.ROUNDS, not imported here (slow to import)
+        metavar="N",
+        help="interleaved timing rounds: each times every point once, in the grid's order "
+        f"and then reversed, after one warm-up of each (default {ROUNDS})",
+    )
+    p.add_argument(
         "--repeat",
         type=int,
-        default=3,
+        default=1,
         metavar="N",
-        help="timed runs per point after 1 warm-up frame (default 3)",
+        help="timed frames per point in each round (default 1; a point gets rounds x repeat)",
     )
     p.add_argument(
         "--metric",
@@ -99,7 +112,11 @@ def run(args) -> int:
     algos = parse_algos(args.algo)
     if not args.grid:
         raise UsageError("sweep needs at least one --grid NAME=v1,v2 (e.g. --grid s=6,12,24)")
-    for flag, value in (("--repeat", args.repeat), ("--rays", args.rays)):
+    for flag, value in (
+        ("--repeat", args.repeat),
+        ("--rounds", args.rounds),
+        ("--rays", args.rays),
+    ):
         if value < 1:
             raise UsageError(f"{flag} {value}: must be >= 1")
     if args.calibration_rays < 1:
@@ -126,6 +143,7 @@ def run(args) -> int:
             calibration_rays=args.calibration_rays,
             calibrate=not args.no_calibration,
             repeat=args.repeat,
+            rounds=args.rounds,
             metric=args.metric,
             progress=None,
             say=lambda text: print(text, file=sys.stderr),
@@ -140,9 +158,13 @@ def run(args) -> int:
         print(f"skipped {algo} {combo}: {why}", file=sys.stderr)
     print(
         f"{m['scene']} {m['size'][0]}x{m['size'][1]} on {m['renderer']}: {len(result.points)} "
-        f"points; time = {m['time']}; median of {m['repeat']} runs after {m['warmup']} warm-up"
+        f"points; time = {m['time']}; median of {m['rounds'] * m['repeat']} frames per point "
+        f"({m['rounds']} interleaved rounds of {m['repeat']}) after {m['warmup']} warm-up"
     )
-    print(f"Pareto front ({result.metric}, all algorithms):")
+    print(
+        f"Pareto front ({result.metric}, all algorithms; costs differ only where their "
+        "interquartile ranges do not overlap):"
+    )
     print(sweep.front_table(result.points, result.metric))
     for key in ("csv", "json", "png"):
         print(paths[key])
