@@ -216,6 +216,42 @@ def test_the_same_sweep_in_both_grid_orders_gives_the_same_front_on_a_drifting_m
     assert fwd_plain != rev_plain
 
 
+class PlotPoint:
+    def __init__(self, algo, e, **times):
+        self.algo, self.e, self.front, self.algo_front = algo, e, True, True
+        self.__dict__.update(times)
+
+    def error(self, metric="rmse"):
+        return self.e
+
+    def short_label(self):
+        return ""
+
+
+def test_the_pareto_plot_draws_each_cost_spread_as_horizontal_error_bars(tmp_path):
+    spread = dict(time_ms=10.0, time_min_ms=6.0, time_q1_ms=8.0, time_q3_ms=12.0, time_max_ms=16.0)
+    points = [
+        PlotPoint("alchemy", 0.05, **spread),
+        PlotPoint("vo", 0.08, time_ms=2.0, time_min_ms=2.0, time_max_ms=2.0),  # no spread
+    ]
+    plot.plot_pareto(points, tmp_path / "p.png")
+    img = np.asarray(Image.open(tmp_path / "p.png").convert("RGB")).astype(int)
+
+    def rows(algo):
+        """Pixels of the algorithm's colour per row, around its dot's row (-3 … +3)."""
+        n = (np.abs(img - np.array(plot.COLOURS[algo])).sum(-1) == 0)[:, :800].sum(1)
+        y = int(n.argmax())
+        return [int(n[y + d]) for d in range(-3, 4)]
+
+    a = rows("alchemy")
+    # The thin whisker spans min–max (10 ms), the thick bar q1–q3 (4 ms) two rows either
+    # side, and beyond that only the end ticks and the dot remain.
+    assert a[3] > 250
+    assert 0.3 * a[3] < a[1] < 0.6 * a[3] and a[5] == pytest.approx(a[1], abs=2)
+    assert a[0] < 20 and a[6] < 20
+    assert max(rows("vo")) < 20, "a point without a spread has no bar"
+
+
 def test_grid_names_apply_to_their_algorithm():
     grid = sweep.parse_grid(["s=4,8", "vo_samples=6,12", "filter_radius=2,4", "ao_scale=1,0.5"])
     assert grid == {

@@ -2,8 +2,13 @@
 
 :func:`plot_pareto` draws the points of :func:`app.analysis.sweep.run_sweep` (or of a
 ``points.json`` read back by :func:`app.analysis.sweep.points_from_json`), one colour per
-algorithm, with each algorithm's own Pareto front and the front of all of them. It reads only
-what :class:`PlotPoint` names, so it does not import the sweep.
+algorithm, with each algorithm's own Pareto front and the front of all of them. Each point's
+cost spread is a horizontal error bar through its dot (the median): a thick bar over the
+interquartile range ``time_q1_ms``–``time_q3_ms``, the range the front compares, and a thin
+whisker with end ticks over ``time_min_ms``–``time_max_ms``. Points without a spread (one
+timed frame, or files from before it was measured) have no bar. It reads only what
+:class:`PlotPoint` names (the spread attributes optionally), so it does not import the
+sweep.
 """
 
 from __future__ import annotations
@@ -18,7 +23,9 @@ from app.fileio import atomic_write
 
 
 class PlotPoint(Protocol):
-    """What the plot reads of a point (:class:`app.analysis.sweep.Point` has it)."""
+    """What the plot reads of a point (:class:`app.analysis.sweep.Point` has it). The spread,
+    ``time_min_ms``, ``time_max_ms``, ``time_q1_ms`` and ``time_q3_ms``, is read when the
+    point has it (NaN or missing: no bar)."""
 
     algo: str
     time_ms: float
@@ -52,6 +59,23 @@ def nice_ticks(lo: float, hi: float, n: int = 6) -> list[float]:
     return ticks
 
 
+def spread(p) -> tuple[float, float, float, float] | None:
+    """(min, q1, q3, max) of a point's cost, or None when it has no finite spread; a missing
+    quartile pair falls back to the min–max alone."""
+
+    def get(name):
+        v = getattr(p, name, math.nan)
+        return float(v) if v is not None else math.nan
+
+    lo, hi = get("time_min_ms"), get("time_max_ms")
+    q1, q3 = get("time_q1_ms"), get("time_q3_ms")
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
+        return None
+    if not (math.isfinite(q1) and math.isfinite(q3)):
+        q1 = q3 = get("time_ms")
+    return lo, q1, q3, hi
+
+
 def plot_pareto(
     points: Sequence[PlotPoint],
     path: Path,
@@ -60,9 +84,10 @@ def plot_pareto(
     title: str = "",
     size: tuple[int, int] = (960, 600),
 ) -> Path:
-    """time (x) vs error (y): one colour per algorithm, every point a dot; each algorithm's
-    own front as a thin line, the front of all algorithms as a thick grey staircase with its
-    points ringed in black; axes with ticks and a legend. PNG written to ``path``."""
+    """time (x) vs error (y): one colour per algorithm, every point a dot at its median cost
+    with its spread as a horizontal error bar (module doc); each algorithm's own front as a
+    thin line, the front of all algorithms as a thick grey staircase with its points ringed
+    in black; axes with ticks and a legend. PNG written to ``path``."""
     from PIL import Image, ImageDraw
 
     from app.views import _font
@@ -74,8 +99,10 @@ def plot_pareto(
     left, right, top, bottom = 78, 24, 46, 62
     x0, x1, y0, y1 = left, W - right, top, H - bottom  # plot box (y0 top)
     xy = [(p.time_ms, p.error(metric)) for p in points]
+    bars = [spread(p) for p in points]
     good = [(t, e) for t, e in xy if math.isfinite(t) and math.isfinite(e)]
     ts = [t for t, _ in good] or [0.0, 1.0]
+    ts += [b[3] for b, (t, e) in zip(bars, xy, strict=True) if b and math.isfinite(e)]
     es = [e for _, e in good] or [0.0, 1.0]
     xt = nice_ticks(0.0, max(ts) * 1.05, 9)
     e_lo, e_hi = min(es), max(es)
@@ -102,7 +129,10 @@ def plot_pareto(
             (x0 - 8 - d.textlength(label, font=f_small), Y(e) - 7), label, fill=text_c, font=f_small
         )
     d.rectangle([x0, y0, x1, y1], outline=axis_c)
-    xlabel = "AO cost per frame, ms (AO + filter [+ down/upsample]; median)"
+    xlabel = (
+        "AO cost per frame, ms (AO + filter [+ down/upsample]): median, "
+        "bars interquartile range (thick) and min–max (thin)"
+    )
     d.text(
         ((x0 + x1 - d.textlength(xlabel, font=f_label)) / 2, H - 28),
         xlabel,
@@ -139,6 +169,18 @@ def plot_pareto(
         )
         if len(own) > 1:
             d.line([(X(xy[i][0]), Y(xy[i][1])) for i in own], fill=COLOURS[algo], width=1)
+    # The cost spreads: horizontal error bars under the dots.
+    for i, p in enumerate(points):
+        t, e = xy[i]
+        if not (bars[i] and math.isfinite(t) and math.isfinite(e)):
+            continue
+        lo, q1, q3, hi = bars[i]
+        c = COLOURS.get(p.algo, (100, 100, 100))
+        y = Y(e)
+        d.line([(X(lo), y), (X(hi), y)], fill=c, width=1)
+        for end in (lo, hi):
+            d.line([(X(end), y - 4), (X(end), y + 4)], fill=c, width=1)
+        d.line([(X(q1), y), (X(q3), y)], fill=c, width=5)
     for i, p in enumerate(points):
         t, e = xy[i]
         if not (math.isfinite(t) and math.isfinite(e)):
@@ -175,6 +217,8 @@ def plot_pareto(
     present = [a for a in ALGOS if any(p.algo == a for p in points)]
     entries = [(REGISTRY[a].title, COLOURS[a], False) for a in present]
     entries.append(("Pareto front (all methods)", (150, 150, 150), True))
+    if any(bars):
+        entries.append(("cost: interquartile range, min–max", (90, 90, 90), "bar"))
     lw = max(int(d.textlength(t, font=f_small)) for t, _, _ in entries) + 40
     lx, ly = x1 - lw - 10, y0 + 10
     d.rectangle(
@@ -182,7 +226,12 @@ def plot_pareto(
     )
     for k, (text, c, is_front) in enumerate(entries):
         cy = ly + 14 + 20 * k
-        if is_front:
+        if is_front == "bar":
+            d.line([(lx + 6, cy), (lx + 30, cy)], fill=c, width=1)
+            for end in (lx + 6, lx + 30):
+                d.line([(end, cy - 4), (end, cy + 4)], fill=c, width=1)
+            d.line([(lx + 12, cy), (lx + 24, cy)], fill=c, width=5)
+        elif is_front:
             d.line([(lx + 8, cy), (lx + 28, cy)], fill=c, width=3)
             d.ellipse([lx + 12, cy - 6, lx + 24, cy + 6], outline=(0, 0, 0), width=2)
         else:
