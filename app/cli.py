@@ -26,6 +26,7 @@ COMMAND_MODULES: list[str] = [
     "app.commands.compare",
     "app.commands.sweep",
     "app.commands.tune",
+    "app.commands.errors",
 ]
 # Where `aostudio` with no arguments writes the default scene's sheet (relative to the
 # current folder).
