@@ -1,8 +1,8 @@
 """sweep and tune: well-formed outputs on a tiny grid at 160×90, the Pareto front is
 non-dominated (costs compared by their spreads), timing interleaved over rounds gives the
 same front whichever order the grid lists its values in while a machine drifts, tune
-honours its budget and its target on the gear stage, and the cached reference is reused by a
-second run."""
+honours its budget and its target on the gear stage and takes the more accurate of settings
+of overlapping cost, and the cached reference is reused by a second run."""
 
 from __future__ import annotations
 
@@ -496,6 +496,43 @@ def test_tune_honours_its_budget_and_its_target_on_the_gear_stage(ctx, programs,
     assert not res.shipped.met and res.shipped.evaluation.settings["s"] == 3
 
 
+def test_tune_calls_a_setting_cheaper_only_where_the_spreads_do_not_overlap():
+    base = Params(scene_defaults(1.0))
+
+    def ev(name, median, q1, q3, error):
+        return tune.Evaluation(
+            {"name": name}, base, median, error, error, time_q1_ms=q1, time_q3_ms=q3
+        )
+
+    a = ev("a", 10.0, 9.0, 11.0, 0.06)
+    b = ev("b", 10.5, 10.0, 11.5, 0.05)  # overlaps a, more accurate
+    c = ev("c", 25.0, 24.0, 26.0, 0.01)
+    d = ev("d", 19.8, 18.0, 22.0, 0.045)
+    evs = [a, b, c, d]
+    name = {id(e): e.settings["name"] for e in evs}
+    # A target every setting meets: the cheapest is b, not a (a is no faster within the
+    # spread and less accurate); on the medians alone it would be a.
+    assert tune.choose(evs, "target", 0.065, False) is b
+    assert min(evs, key=tune.objective("target", 0.065, False)) is a
+    assert [name[id(e)] for e in tune.ranked(evs, "target", 0.065, False)] == list("badc")
+    # A budget none fits: the cheapest again, b. A budget: the most accurate within it, by
+    # the median (d at 19.8 ms of 20).
+    assert tune.choose(evs, "budget", 5.0, False) is b
+    assert tune.choose(evs, "budget", 20.0, False) is d
+    # Missing a target: the most accurate.
+    assert tune.choose(evs, "target", 0.001, False) is c
+    # Without spreads, equal costs: the more accurate; the one clearly cheaper otherwise.
+    flat = [
+        tune.Evaluation({"n": i}, base, t, e, e) for i, (t, e) in enumerate([(5, 0.2), (5, 0.1)])
+    ]
+    assert tune.choose(flat, "target", 1.0, False) is flat[1]
+    flat[1].time_ms = 5.01
+    assert tune.choose(flat, "target", 1.0, False) is flat[0]
+    # The report carries the spread.
+    d_json = b.as_dict()
+    assert d_json["time_q1_ms"] == 10.0 and d_json["time_iqr_ms"] == pytest.approx(1.5)
+
+
 def test_tune_command_writes_presets_from_a_platform_start(tmp_path, capsys):
     out = tmp_path / "t.json"
     code = main(
@@ -513,6 +550,8 @@ def test_tune_command_writes_presets_from_a_platform_start(tmp_path, capsys):
             "8",
             "--repeat",
             "1",
+            "--rounds",
+            "2",
             "--space",
             "s=4,8",
             "--space",
@@ -537,4 +576,10 @@ def test_tune_command_writes_presets_from_a_platform_start(tmp_path, capsys):
     report = json.loads((tmp_path / "t.report.json").read_text())
     assert report["start"] == {"s": 4, "filter_radius": 5}
     assert len(report["evaluations"]) == 4
+    # Every setting and both answers report the cost's spread over the interleaved frames.
+    assert report["rounds"] == 2 and report["repeat"] == 1 and "overlap" in report["cost_rule"]
+    for e in [*report["evaluations"], report["fitted"], report["shipped"]]:
+        lo, q1, t, q3, hi = (e[f"time_{k}ms"] for k in ("min_", "q1_", "", "q3_", "max_"))
+        assert 0 < lo <= q1 <= t <= q3 <= hi and e["time_iqr_ms"] == pytest.approx(q3 - q1)
+        assert len(e["time_samples_ms"]) == 2
     assert report["fitted"]["error"] <= report["shipped"]["error"]

@@ -7,11 +7,20 @@
 
 **Cost and error.** The cost of a setting is measured as in :mod:`app.analysis.sweep`: the sum
 of the medians of the algorithm's own passes (AO, filter; at ``ao_scale = 0.5`` also the
-half-resolution copy and the upsample), G-buffer excluded, on the first view (``repeat``
-timed frames after ``warmup``). The error is the RMSE of the filtered AO against the
-ray-traced truth of the method's own falloff (its registry entry's ``truth``), pooled over
-every scene pixel of every view: sqrt(Σ (A − T)² / Σ N). The truth is traced once per view at
-the base r and cached on disk.
+half-resolution copy and the upsample), G-buffer excluded, on the first view, with its spread
+(min, max, quartiles q1 and q3, per pass and summed). Each search step scores its new
+neighbours (the ``warmup`` frames), then times them together with the current best in
+``rounds`` interleaved rounds (5) of ``repeat`` frames (1): round 1 in order, round 2
+reversed, …, so that slow drift of the machine lands on all of them alike. The error is the
+RMSE of the filtered AO against the ray-traced truth of the method's own falloff (its
+registry entry's ``truth``), pooled over every scene pixel of every view:
+sqrt(Σ (A − T)² / Σ N). The truth is traced once per view at the base r and cached on disk.
+
+**Costs compared by their spreads.** As on the sweep's front, two costs differ only where
+their interquartile ranges [q1, q3] do not overlap; among settings of overlapping cost the
+more accurate one counts as the cheaper (:func:`cheapest`: the lowest-median point of the
+front of the candidates, :func:`app.analysis.sweep.pareto_front`). Whether a setting is
+within a budget is its median against the budget.
 
 **The space** (:data:`SPACE`, or ``space=`` / ``--space NAME=v1,v2``): the parameters that
 cost time, each on a lattice of values: Alchemy's s, B (max_bands), the filter radius R and
@@ -24,9 +33,13 @@ the current best that narrows): from the start, evaluate the neighbours at ±ste
 positions in each dimension and in each pair of dimensions moved in opposite directions (so
 the search can trade samples for filter width along the budget's edge); move to the best;
 when none is better, halve the steps; stop at step 1 with no better neighbour, or after
-``max_evals`` settings. Better means, for a budget: within the budget first, then the lower
-error (over the budget: the lower cost); for a target: meeting the target first, then the
-lower cost (missing it: the lower error).
+``max_evals`` settings; never move back to a setting already stood on (better, with costs
+compared by spreads, is not transitive). Better (:func:`choose`) means, for a budget: within
+the budget first, then the lower error (over the budget: the :func:`cheapest`); for a
+target: meeting the target first, then the :func:`cheapest` (missing it: the lower error).
+When both searches are done, the finalists (:func:`finalists`: for a budget, the settings
+whose q1 is within it; for a target, those meeting it) are timed again together in
+interleaved rounds, and the answers are chosen from those timings.
 
 **Tone: with and without a fit.** σ and k (Alchemy), or the contrast c (VO, HBAO), do not
 change the cost; they set the global tone, which the truth may want darker or lighter. Every
@@ -51,8 +64,16 @@ import numpy as np
 from app.algorithms import ALGOS, REGISTRY, owner_of
 from app.algorithms import get as get_algorithm
 from app.analysis import metrics
-from app.analysis.bench import time_passes
-from app.analysis.sweep import View, algo_time, make_view, orbit
+from app.analysis.sweep import (
+    ROUNDS,
+    View,
+    cost_of,
+    interleaved,
+    make_view,
+    orbit,
+    pareto_front,
+    timed_frames,
+)
 from app.camera import Camera
 from app.params import ALIASES, BY_NAME, ParamError, Params
 from app.pipeline import Pipeline
@@ -88,7 +109,8 @@ def tune_cameras(scene, camera: Camera, n: int, use_file_cameras: bool = True) -
 # -- one evaluation ---------------------------------------------------------------------------
 @dataclass
 class Evaluation:
-    """One setting of the cost parameters: its cost and its error, shipped and fitted."""
+    """One setting of the cost parameters: its cost with its spread, its error shipped and
+    fitted."""
 
     settings: dict[str, Any]
     params: Params | None  # None: the table refused the combination (``invalid`` says why)
@@ -98,6 +120,26 @@ class Evaluation:
     gain: float = math.nan
     invalid: str = ""
     per_view: list[float] = field(default_factory=list)
+    # The spread of the cost (app.analysis.sweep: per pass over the timed frames, summed).
+    time_min_ms: float = math.nan
+    time_max_ms: float = math.nan
+    time_q1_ms: float = math.nan
+    time_q3_ms: float = math.nan
+    time_samples_ms: list[float] = field(default_factory=list)  # per-frame totals, as timed
+    timings: int = 0  # how many times it was timed (the incumbent is timed again per step)
+
+    def cost_interval(self) -> tuple[float, float]:
+        """[q1, q3] of the cost, compared as the sweep's front does; [t, t] without them."""
+        if math.isfinite(self.time_q1_ms) and math.isfinite(self.time_q3_ms):
+            return self.time_q1_ms, self.time_q3_ms
+        return self.time_ms, self.time_ms
+
+    def set_cost(self, cost) -> None:
+        """Write a measured :class:`app.analysis.sweep.Cost`."""
+        self.time_ms, self.time_min_ms, self.time_max_ms = cost.median, cost.min, cost.max
+        self.time_q1_ms, self.time_q3_ms = cost.q1, cost.q3
+        self.time_samples_ms = list(cost.samples)
+        self.timings += 1
 
     def as_dict(self) -> dict[str, Any]:
         def f(x):
@@ -106,6 +148,13 @@ class Evaluation:
         return {
             "settings": dict(self.settings),
             "time_ms": f(self.time_ms),
+            "time_min_ms": f(self.time_min_ms),
+            "time_max_ms": f(self.time_max_ms),
+            "time_q1_ms": f(self.time_q1_ms),
+            "time_q3_ms": f(self.time_q3_ms),
+            "time_iqr_ms": f(self.time_q3_ms - self.time_q1_ms),
+            "time_samples_ms": [f(x) for x in self.time_samples_ms],
+            "timings": self.timings,
             "error": f(self.error),
             "fitted_error": f(self.fitted_error),
             "gain": f(self.gain),
@@ -130,8 +179,10 @@ def pooled_rmse(estimates, truths, masks, gain: float | None = None) -> tuple[fl
 class Evaluator:
     """Measures settings of one algorithm on several views; remembers every answer.
 
-    ``timer(params) -> ms`` replaces the measured cost (a cost model for tests); by default
-    the cost is timed (module doc)."""
+    :meth:`evaluate_many` scores new settings, then times them (and any ``retime``) together
+    in ``rounds`` interleaved rounds of ``repeat`` frames on view 0 (module doc); calling the
+    evaluator with one setting is a batch of one. ``timer(params) -> ms`` replaces the
+    measured cost of one frame (a cost model for tests); by default the cost is timed."""
 
     def __init__(
         self,
@@ -143,16 +194,19 @@ class Evaluator:
         cameras: Sequence[Camera],
         *,
         rays: int = 64,
-        repeat: int = 3,
+        repeat: int = 1,
         warmup: int = 1,
+        rounds: int = ROUNDS,
         programs=None,
         timer: Callable[[Params], float] | None = None,
         progress: bool | None = None,
         on_eval: Callable[[Evaluation], Any] | None = None,
     ):
         get_algorithm(algo)  # a ValueError naming the valid ones
+        if repeat < 1 or rounds < 1:
+            raise ValueError(f"repeat = {repeat}, rounds = {rounds}: each must be >= 1")
         self.algo, self.base, self.size = algo, base, tuple(size)
-        self.repeat, self.warmup, self.timer = repeat, warmup, timer
+        self.repeat, self.warmup, self.rounds, self.timer = repeat, warmup, rounds, timer
         self.on_eval = on_eval
         self.cameras = list(cameras)
         self.pipes = [Pipeline(ctx, scene, size, base, programs=programs) for _ in self.cameras]
@@ -175,28 +229,45 @@ class Evaluator:
             p.release()
         self.pipes = []
 
-    def _render_all(self, params: Params, time_first: bool) -> tuple[list[np.ndarray], float]:
-        """Filtered AO of every view at ``params`` (view 0 from its timed frames)."""
-        ests, cost = [], math.nan
+    def _render_all(self, params: Params, warm_first: bool = False) -> list[np.ndarray]:
+        """Filtered AO of every view at ``params``; ``warm_first``: view 0 rendered
+        ``warmup`` times (at least once), its warm-up before it is timed."""
+        ests = []
         for i, (pipe, view) in enumerate(zip(self.pipes, self.views, strict=True)):
             pipe.set_params(params)
-            if i == 0 and time_first and self.timer is None:
-                timing = time_passes(
-                    pipe, view.camera, (self.algo,), repeat=self.repeat, warmup=self.warmup
-                )
-                cost = algo_time(timing, self.algo)[0]
+            if i == 0 and warm_first:
+                for _ in range(max(1, self.warmup)):
+                    pipe.render(view.camera, algos=(self.algo,))
+                    self.renders += 1
             else:
                 # The G-buffer of this view is still in place: only AO and filter run.
                 pipe.render(view.camera, algos=(self.algo,), reuse_gbuffer=True)
-            self.renders += 1
+                self.renders += 1
             ests.append(pipe.read_ao("filtered", algo=self.algo))
-        if time_first and self.timer is not None:
-            cost = float(self.timer(params))
-        return ests, cost
+        return ests
+
+    def _frames(self, params: Params) -> list[dict[str, float]]:
+        """``repeat`` timed frames of ``params`` on view 0 (or of the cost model)."""
+        if self.timer is not None:
+            return [{f"{self.algo}.ao": float(self.timer(params))} for _ in range(self.repeat)]
+        pipe = self.pipes[0]
+        pipe.set_params(params)
+        self.renders += self.repeat
+        return timed_frames(pipe, self.views[0].camera, self.algo, self.repeat)
+
+    def time_together(self, evaluations: Sequence[Evaluation]) -> None:
+        """Time these evaluations round-robin (app.analysis.sweep.interleaved) and replace
+        their costs, so that they are compared under the same drift of the machine."""
+        evs = list({id(e): e for e in evaluations if e.params is not None}.values())
+        if not evs:
+            return
+        frames = interleaved(len(evs), lambda i: self._frames(evs[i].params), self.rounds)
+        for ev, fr in zip(evs, frames, strict=True):
+            ev.set_cost(cost_of(fr, self.algo))
 
     def scores(self, params: Params) -> tuple[float, float, list[float]]:
         """(pooled RMSE, pooled gain, per-view RMSE) of ``params``, not timed."""
-        ests, _ = self._render_all(params, time_first=False)
+        ests = self._render_all(params)
         truths = [v.truth[self.truth_key] for v in self.views]
         masks = [v.mask for v in self.views]
         err, each = pooled_rmse(ests, truths, masks)
@@ -206,17 +277,12 @@ class Evaluator:
             gain = math.nan
         return err, gain, each
 
-    def __call__(self, settings: Mapping[str, Any]) -> Evaluation:
-        key = tuple(sorted(settings.items()))
-        if key in self.cache:
-            return self.cache[key]
+    def _score(self, settings: Mapping[str, Any]) -> Evaluation:
         try:
             params = self.base.replace(**settings)
         except ParamError as exc:
-            ev = Evaluation(dict(settings), None, invalid=str(exc))
-            self.cache[key] = ev
-            return ev
-        ests, cost = self._render_all(params, time_first=True)
+            return Evaluation(dict(settings), None, invalid=str(exc))
+        ests = self._render_all(params, warm_first=True)
         truths = [v.truth[self.truth_key] for v in self.views]
         masks = [v.mask for v in self.views]
         err, each = pooled_rmse(ests, truths, masks)
@@ -225,16 +291,40 @@ class Evaluator:
             fitted, _ = pooled_rmse(ests, truths, masks, gain)
         except ValueError:  # no obscurance to scale
             gain, fitted = math.nan, err
-        ev = Evaluation(dict(settings), params, cost, err, fitted, gain, per_view=each)
-        self.cache[key] = ev
-        if self.on_eval is not None:
-            self.on_eval(ev)
-        return ev
+        return Evaluation(dict(settings), params, math.nan, err, fitted, gain, per_view=each)
+
+    @staticmethod
+    def key_of(settings: Mapping[str, Any]) -> tuple:
+        return tuple(sorted(settings.items()))
+
+    def evaluate_many(
+        self, batch: Sequence[Mapping[str, Any]], retime: Sequence[Evaluation] = ()
+    ) -> list[Evaluation]:
+        """The evaluations of ``batch``: the settings not yet measured are scored (their
+        warm-up), then timed together with ``retime`` in interleaved rounds."""
+        out, new = [], []
+        for settings in batch:
+            key = self.key_of(settings)
+            if key not in self.cache:
+                self.cache[key] = self._score(settings)
+                new.append(self.cache[key])
+            out.append(self.cache[key])
+        if new:
+            self.time_together([*new, *retime])
+            for ev in new:
+                if self.on_eval is not None and ev.params is not None:
+                    self.on_eval(ev)
+        return out
+
+    def __call__(self, settings: Mapping[str, Any]) -> Evaluation:
+        return self.evaluate_many([settings])[0]
 
 
 # -- the search -------------------------------------------------------------------------------
 def objective(mode: str, limit: float, fitted: bool) -> Callable[[Evaluation], tuple]:
-    """The sort key (smaller is better) of an Evaluation for ``mode`` = budget | target."""
+    """A sort key (smaller is better) of an Evaluation for ``mode`` = budget | target, on the
+    medians alone; recorded in the search trace. The choices are made by :func:`choose`,
+    which compares costs by their spreads."""
 
     def err(ev):
         return ev.fitted_error if fitted else ev.error
@@ -259,6 +349,57 @@ def meets(ev: Evaluation, mode: str, limit: float, fitted: bool) -> bool:
     return objective(mode, limit, fitted)(ev)[0] == 0
 
 
+def cheapest(evs: Sequence[Evaluation], fitted: bool) -> Evaluation:
+    """The cheapest of ``evs`` with costs compared by their spreads: the point of lowest
+    median cost on their front (:func:`app.analysis.sweep.pareto_front`: a setting is beaten
+    by one at least as accurate and clearly cheaper, or of overlapping cost and more
+    accurate), so among settings of overlapping cost the more accurate is taken."""
+
+    def err(ev):
+        return ev.fitted_error if fitted else ev.error
+
+    front = pareto_front([(e.time_ms, err(e)) for e in evs], [e.cost_interval() for e in evs])
+    return evs[front[0]]
+
+
+def choose(evs: Sequence[Evaluation], mode: str, limit: float, fitted: bool) -> Evaluation | None:
+    """The best of ``evs`` for the question (module doc), or None when none is usable. A
+    budget: within it (median cost ≤ budget) the most accurate; over it, the
+    :func:`cheapest`. A target: meeting it, the :func:`cheapest`; missing it, the most
+    accurate."""
+    key = objective(mode, limit, fitted)
+
+    def err(ev):
+        return ev.fitted_error if fitted else ev.error
+
+    usable = [e for e in evs if key(e)[0] < 2]
+    if not usable:
+        return None
+    ok = [e for e in usable if key(e)[0] == 0]
+    if mode == "budget":
+        return min(ok, key=lambda e: (err(e), e.time_ms)) if ok else cheapest(usable, fitted)
+    return cheapest(ok, fitted) if ok else min(usable, key=lambda e: (err(e), e.time_ms))
+
+
+def finalists(evs: Sequence[Evaluation], mode: str, limit: float) -> list[Evaluation]:
+    """The settings whose costs decide the answer, for either tone: a budget, those whose
+    cost may be within it (q1 ≤ budget; none: every usable one, the cheapest is chosen); a
+    target, those meeting it as shipped or with the gain estimate."""
+    usable = [e for e in evs if e.params is not None and math.isfinite(e.time_ms)]
+    if mode == "budget":
+        return [e for e in usable if e.cost_interval()[0] <= limit] or usable
+    return [e for e in usable if min(e.error, e.fitted_error) <= limit]
+
+
+def ranked(evs: Sequence[Evaluation], mode: str, limit: float, fitted: bool) -> list[Evaluation]:
+    """The usable ``evs`` best first: :func:`choose`, then :func:`choose` of the rest, …"""
+    rest, out = list(evs), []
+    while (best := choose(rest, mode, limit, fitted)) is not None:
+        out.append(best)
+        rest = [e for e in rest if e is not best]
+    return out
+
+
 def snap(values: Sequence, v) -> int:
     """The lattice index nearest to ``v``."""
     try:
@@ -280,23 +421,39 @@ def narrowing_search(
     start: Mapping[str, Any],
     key: Callable[[Evaluation], tuple],
     max_evals: int = 60,
+    *,
+    pick: Callable[[Sequence[Evaluation]], Evaluation | None] | None = None,
+    evaluate_many: Callable[..., list[Evaluation]] | None = None,
 ) -> SearchTrace:
-    """Pattern search on the lattice (module doc); ``evaluate`` is cached by the caller."""
+    """Pattern search on the lattice (module doc); ``evaluate`` is cached by the caller.
+
+    ``pick(evaluations)``: the best of the incumbent and its neighbours (default: the
+    smallest ``key``); the search moves when it is not the incumbent, never back to a
+    setting it has already moved away from (with costs compared by their spreads, "better"
+    is not transitive). ``evaluate_many(batch, retime=[incumbent])``: evaluates one step's
+    neighbours together and times the incumbent again with them (Evaluator.evaluate_many)."""
     dims = [d for d in lattice if len(lattice[d]) > 0]
     if not dims:
         raise ValueError("tune: the search space is empty")
+    if pick is None:
+
+        def pick(evs):
+            return min(evs, key=key)
+
     idx = {d: snap(lattice[d], start.get(d, lattice[d][0])) for d in dims}
     steps = {d: max(1, (len(lattice[d]) - 1) // 2) for d in dims}
     seen: set[tuple] = set()
+    visited: set[tuple] = set()  # settings the search has stood on
 
     def at(ix):
         return {d: lattice[d][ix[d]] for d in dims}
 
-    def ev(ix):
-        seen.add(tuple(ix[d] for d in dims))
-        return evaluate(at(ix))
+    def pos(ix):
+        return tuple(ix[d] for d in dims)
 
-    best = ev(idx)
+    seen.add(pos(idx))
+    best = evaluate(at(idx))
+    visited.add(pos(idx))
     trace = [{"settings": at(idx), "key": list(key(best)), "steps": dict(steps)}]
     while len(seen) < max_evals:
         moves = []
@@ -312,17 +469,23 @@ def narrowing_search(
             ix = dict(idx)
             for d, delta in mv.items():
                 ix[d] = min(max(ix[d] + delta, 0), len(lattice[d]) - 1)
-            if ix != idx and ix not in candidates:
+            if ix != idx and ix not in candidates and pos(ix) not in visited:
                 candidates.append(ix)
-        improved = None
+        batch = []
         for ix in candidates:
-            if len(seen) >= max_evals and tuple(ix[d] for d in dims) not in seen:
-                continue
-            e = ev(ix)
-            if key(e) < key(best if improved is None else improved[1]):
-                improved = (ix, e)
-        if improved is not None:
-            idx, best = improved
+            if pos(ix) not in seen:
+                if len(seen) >= max_evals:
+                    continue
+                seen.add(pos(ix))
+            batch.append(ix)
+        if evaluate_many is not None:
+            evs = evaluate_many([at(ix) for ix in batch], retime=[best])
+        else:
+            evs = [evaluate(at(ix)) for ix in batch]
+        chosen = pick([best, *evs])
+        if chosen is not None and chosen is not best:
+            idx, best = batch[next(k for k, e in enumerate(evs) if e is chosen)], chosen
+            visited.add(pos(idx))
             trace.append({"settings": at(idx), "key": list(key(best)), "steps": dict(steps)})
             continue
         if all(s == 1 for s in steps.values()):
@@ -415,6 +578,11 @@ class Answer:
             "fitted": self.fitted,
             "settings": dict(self.evaluation.settings),
             "time_ms": self.time_ms,
+            **{
+                k: v
+                for k, v in self.evaluation.as_dict().items()
+                if k.startswith("time_") and k != "time_ms"
+            },
             "error": self.error,
             "met": self.met,
             "shipped_error": self.evaluation.error,
@@ -469,8 +637,9 @@ def tune(
     views: int = 3,
     space: Mapping[str, Sequence] | None = None,
     rays: int = 64,
-    repeat: int = 3,
+    repeat: int = 1,
     warmup: int = 1,
+    rounds: int = ROUNDS,
     max_evals: int = 60,
     refine_k: bool = True,
     programs=None,
@@ -495,9 +664,10 @@ def tune(
         text = ", ".join(
             f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in ev.settings.items()
         )
+        q1, q3 = ev.cost_interval()
         say(
-            f"  [{count[0]:3d}] {text:44s} {ev.time_ms:8.2f} ms  RMSE {ev.error:.4f}  "
-            f"fitted {ev.fitted_error:.4f}"
+            f"  [{count[0]:3d}] {text:44s} {ev.time_ms:8.2f} ms (IQR {q1:.2f}-{q3:.2f})  "
+            f"RMSE {ev.error:.4f}  fitted {ev.fitted_error:.4f}"
         )
 
     evaluator = Evaluator(
@@ -510,47 +680,60 @@ def tune(
         rays=rays,
         repeat=repeat,
         warmup=warmup,
+        rounds=rounds,
         programs=programs,
         timer=timer,
         progress=progress,
         on_eval=tick,
     )
     try:
-        answers = {}
+        traces = {}
         for fitted in (False, True):
             say(f"search {'with' if fitted else 'without'} the tone fit ({mode} {limit:g})")
-            key = objective(mode, limit, fitted)
-            trace = narrowing_search(evaluator, lattice, start, key, max_evals)
-            # The best over everything measured (both searches share the cache).
-            pool = sorted(evaluator.cache.values(), key=key)
-            best = pool[0] if pool else trace.best
-            if not fitted:
-                answers[False] = Answer(
-                    False,
-                    best,
-                    best.params or base,
-                    best.time_ms,
-                    best.error,
-                    meets(best, mode, limit, False),
-                    None,
-                    trace,
-                )
-                continue
-            # Verify the fitted winner by rendering it with the fitted tone; in target mode,
-            # when the verified error misses the target, the runners-up (up to 5) in turn.
-            chosen = None
-            for cand in [e for e in pool if e.params is not None][:5]:
-                tone = fit_tone(evaluator, cand, refine_k)
-                params = cand.params.replace(**tone.values)
-                ok = cand.time_ms <= limit if mode == "budget" else tone.error <= limit
-                if chosen is None or ok:
-                    chosen = (cand, tone, params, ok)
-                if ok or mode == "budget":
-                    break
-            if chosen is None:
-                raise ValueError("tune: no setting of the space could be rendered")
-            cand, tone, params, ok = chosen
-            answers[True] = Answer(True, cand, params, cand.time_ms, tone.error, ok, tone, trace)
+            traces[fitted] = narrowing_search(
+                evaluator,
+                lattice,
+                start,
+                objective(mode, limit, fitted),
+                max_evals,
+                pick=lambda evs, f=fitted: choose(evs, mode, limit, f),
+                evaluate_many=evaluator.evaluate_many,
+            )
+        # The choice is made among settings timed together: the finalists of both searches
+        # (both share the cache) are timed again in interleaved rounds, so that the drift of
+        # the machine during the search does not decide between them.
+        pool = list(evaluator.cache.values())
+        last = finalists(pool, mode, limit)
+        if len(last) > 1:
+            say(f"timing {len(last)} finalists together ({evaluator.rounds} interleaved rounds)")
+            evaluator.time_together(last)
+        answers = {}
+        best = choose(pool, mode, limit, False) or traces[False].best
+        answers[False] = Answer(
+            False,
+            best,
+            best.params or base,
+            best.time_ms,
+            best.error,
+            meets(best, mode, limit, False),
+            None,
+            traces[False],
+        )
+        # Verify the fitted winner by rendering it with the fitted tone; in target mode, when
+        # the verified error misses the target, the runners-up (up to 5) in turn.
+        chosen = None
+        for cand in ranked(pool, mode, limit, True)[:5]:
+            tone = fit_tone(evaluator, cand, refine_k)
+            params = cand.params.replace(**tone.values)
+            ok = cand.time_ms <= limit if mode == "budget" else tone.error <= limit
+            if chosen is None or ok:
+                chosen = (cand, tone, params, ok)
+            if ok or mode == "budget":
+                break
+        if chosen is None:
+            raise ValueError("tune: no setting of the space could be rendered")
+        cand, tone, params, ok = chosen
+        answers[True] = Answer(True, cand, params, cand.time_ms, tone.error, ok, tone, traces[True])
         from app.gl.context import is_software, renderer_name
 
         meta = {
@@ -562,7 +745,14 @@ def tune(
             else ("wall+finish" if is_software(ctx) else "gl_time_elapsed"),
             "repeat": repeat,
             "warmup": warmup,
+            "rounds": rounds,
             "cost": "sum of the medians of the algorithm's own passes on view 0, G-buffer excluded",
+            "spread": "time_min_ms, time_max_ms, time_q1_ms, time_q3_ms: min, max, quartiles "
+            "(numpy linear) of each pass over the setting's rounds x repeat frames, summed over "
+            "the passes; time_samples_ms: per-frame totals of its last timing",
+            "cost_rule": "costs differ only where the [q1, q3] intervals do not overlap; among "
+            "settings of overlapping cost the more accurate counts as the cheaper (sweep front)",
+            "finalists": len(last),
             "error": f"RMSE of filtered A vs the ray-traced truth ({REGISTRY[algo].truth} "
             "falloff), pooled over the views",
             "rays": rays,
@@ -601,7 +791,7 @@ def summary(result: TuneResult) -> str:
         f"{result.algo} on {result.meta['scene']} {result.meta['size'][0]}x"
         f"{result.meta['size'][1]} ({result.meta['renderer']}): {result.limit:g} {unit}, "
         f"{result.meta['evaluations']} settings measured over {len(result.views)} views",
-        f"{'tone':22s} {'time ms':>8s} {'RMSE':>7s} {'met':>4s}  settings",
+        f"{'tone':22s} {'time ms':>8s} {'IQR (q1-q3)':>13s} {'RMSE':>7s} {'met':>4s}  settings",
     ]
     for ans in (result.shipped, result.fitted):
         settings = ", ".join(
@@ -612,8 +802,9 @@ def summary(result: TuneResult) -> str:
             tone = "fitted " + ", ".join(f"{k}={v:.3g}" for k, v in ans.tone.values.items())
         else:
             tone = "as shipped"
+        q1, q3 = ans.evaluation.cost_interval()
         lines.append(
-            f"{tone:22s} {ans.time_ms:8.2f} {ans.error:7.4f} {'yes' if ans.met else 'NO':>4s}  "
-            f"{settings}"
+            f"{tone:22s} {ans.time_ms:8.2f} {q1:6.2f}-{q3:<6.2f} {ans.error:7.4f} "
+            f"{'yes' if ans.met else 'NO':>4s}  {settings}"
         )
     return "\n".join(lines)

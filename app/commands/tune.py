@@ -4,7 +4,7 @@ time budget, over several views; written as a preset.
     aostudio tune [SCENE] (--budget-ms X | --target-error E) [--platform NAME]
                   [camera options] [--size WxH] [--algo alchemy|vo|hbao] [--views N]
                   [--space NAME=v1,v2 ...] [--preset FILE] [--set ...] [--rays N]
-                  [--repeat N] [--max-evals N] [--out FILE] [--force]
+                  [--rounds N] [--repeat N] [--max-evals N] [--out FILE] [--force]
 
 See app/analysis/tune.py for the search. For Alchemy, ``--out`` (default
 out/tuned-<scene>.json) gets an engine preset (docs/presets.md) of the answer with the tone
@@ -81,11 +81,19 @@ def register(sub) -> None:
         help="reference rays per pixel per view (default 64; cached on disk)",
     )
     p.add_argument(
+        "--rounds",
+        type=int,
+        default=5,  # app.analysis.sweep.ROUNDS, not imported here (slow to import)
+        metavar="N",
+        help="interleaved timing rounds: the settings of a search step (and at the end the "
+        "finalists) are each timed once per round, in order and then reversed (default 5)",
+    )
+    p.add_argument(
         "--repeat",
         type=int,
-        default=3,
+        default=1,
         metavar="N",
-        help="timed runs per setting after 1 warm-up (default 3)",
+        help="timed frames per setting in each round, after 1 warm-up (default 1)",
     )
     p.add_argument(
         "--max-evals",
@@ -183,6 +191,7 @@ def run(args) -> int:
         ("--views", args.views),
         ("--rays", args.rays),
         ("--repeat", args.repeat),
+        ("--rounds", args.rounds),
         ("--max-evals", args.max_evals),
     ):
         if value < 1:
@@ -217,6 +226,7 @@ def run(args) -> int:
             space=space,
             rays=args.rays,
             repeat=args.repeat,
+            rounds=args.rounds,
             max_evals=args.max_evals,
             refine_k=not args.no_k,
             say=say,
@@ -252,6 +262,7 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
             "limit": result.limit,
             "met": ans.met,
             "time_ms": ans.time_ms,
+            "time_q1_q3_ms": [ans.evaluation.time_q1_ms, ans.evaluation.time_q3_ms],
             "rmse": ans.error,
             "tone": tone,
             "ao_scale": ans.params["ao_scale"],
@@ -270,7 +281,8 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
                     f"{m['renderer']}"
                     + (f", starting from presets/{platform}.json" if platform else "")
                     + f": {goal}; {len(result.views)} views; AO cost {ans.time_ms:.3g} ms "
-                    f"(AO + filter, median of {m['repeat']}), RMSE {ans.error:.4f} vs the "
+                    f"(AO + filter, median of {m['rounds'] * m['repeat']} interleaved frames), "
+                    f"RMSE {ans.error:.4f} vs the "
                     f"ray-traced truth"
                 ),
                 comment=(
