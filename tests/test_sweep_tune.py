@@ -130,10 +130,10 @@ def test_overlapping_costs_count_as_equal_and_the_more_accurate_wins():
     assert sweep.pareto_front([(10.0, 0.05), (10.5, 0.05)], [(9, 11), (10, 12)]) == [0, 1]
 
 
-def test_interleaved_timing_visits_every_setting_once_a_round_alternating_order():
+def test_interleaved_timing_visits_every_setting_once_a_round():
     order = []
     frames = sweep.interleaved(3, lambda i: order.append(i) or [{"x.ao": float(i)}], 4)
-    assert order == [0, 1, 2, 2, 1, 0, 0, 1, 2, 2, 1, 0]
+    assert order == [0, 1, 2] * 4
     assert [len(f) for f in frames] == [4, 4, 4]
     frames = [{"a.ao": 1.0, "a.filter": 10.0, "gbuffer": 5.0}, {"a.ao": 3.0, "a.filter": 12.0}]
     frames += [{"a.ao": 2.0, "a.filter": 20.0, "b.ao": 99.0}]

@@ -6,10 +6,12 @@ For every algorithm and every combination of the grid's values that applies to i
   renders each point ``warmup`` untimed frames (1) on the main view and one on the
   calibration view, which also warms it up (shaders compiled, targets allocated); then
   ``rounds`` rounds (5 by default), each of which times every point for ``repeat`` frames
-  (1) with :func:`app.analysis.bench.time_passes`: round 1 in the grid's order, round 2 in
-  the reverse order, and so on alternating. Slow drift of the machine (other jobs on shared
-  cores, clocks) then lands on every point alike instead of on whichever points the grid
-  lists last. The point's cost ``time_ms`` is the sum of the medians, over its
+  (1) with :func:`app.analysis.bench.time_passes`, in the grid's order. Every point's
+  samples are then one round apart, at the same moments of each round as its neighbours',
+  and slow drift of the machine (other jobs on shared cores, clocks) lands on every point
+  alike instead of on whichever points the grid lists last. (Reversing every other round
+  would put the first and last points' samples in adjacent pairs, where one burst of load
+  hits two of them.) The point's cost ``time_ms`` is the sum of the medians, over its
   ``rounds × repeat`` timed frames, of the algorithm's own passes: AO and filter, and at
   ``ao_scale = 0.5`` the half-resolution copy (``downsample``) and the upsample. Its
   **spread**: ``time_min_ms``, ``time_max_ms`` and the quartiles ``time_q1_ms``,
@@ -315,14 +317,13 @@ def interleaved(
     on_visit: Callable[[int, int], Any] | None = None,
 ) -> list[list[Mapping[str, float]]]:
     """Time ``n`` settings round-robin: each of ``rounds`` rounds calls ``time_one(i)`` (the
-    timed frames of setting i) once for every i, in order on rounds 1, 3, … and in reverse on
-    rounds 2, 4, …; returns each setting's frames, in the order timed. ``on_visit(round, i)``
-    is called before each visit (progress)."""
+    timed frames of setting i) once for every i, in order; returns each setting's frames, in
+    the order timed. ``on_visit(round, i)`` is called before each visit (progress)."""
     if rounds < 1:
         raise ValueError(f"rounds = {rounds}: must be >= 1")
     frames: list[list[Mapping[str, float]]] = [[] for _ in range(n)]
     for k in range(rounds):
-        for i in range(n) if k % 2 == 0 else reversed(range(n)):
+        for i in range(n):
             if on_visit is not None:
                 on_visit(k, i)
             frames[i].extend(time_one(i))
@@ -587,7 +588,7 @@ def run_sweep(
             "warmup": warmup,
             "rounds": rounds,
             "timing_order": "interleaved: every point scored (warm-up), then rounds of "
-            "`repeat` timed frames per point, the grid's order on odd rounds, reversed on even",
+            "`repeat` timed frames per point, each round in the grid's order",
             "time": "sum of the medians of the algorithm's own passes (AO, filter; at "
             "ao_scale 0.5 also downsample and upsample), G-buffer excluded",
             "spread": "time_min_ms, time_max_ms, time_q1_ms, time_q3_ms: min, max, quartiles "

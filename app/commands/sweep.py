@@ -79,8 +79,8 @@ def register(sub) -> None:
         type=int,
         default=ROUNDS,  # app.analysis.sweep.ROUNDS, not imported here (slow to import)
         metavar="N",
-        help="interleaved timing rounds: each times every point once, in the grid's order "
-        f"and then reversed, after one warm-up of each (default {ROUNDS})",
+        help="interleaved timing rounds: each times every point once, in the grid's order, "
+        f"after one warm-up of each (default {ROUNDS})",
     )
     p.add_argument(
         "--repeat",

@@ -86,7 +86,7 @@ def register(sub) -> None:
         default=5,  # app.analysis.sweep.ROUNDS, not imported here (slow to import)
         metavar="N",
         help="interleaved timing rounds: the settings of a search step (and at the end the "
-        "finalists) are each timed once per round, in order and then reversed (default 5)",
+        "finalists) are each timed once per round (default 5)",
     )
     p.add_argument(
         "--repeat",
