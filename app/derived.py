@@ -47,14 +47,27 @@ def spiral_taps(s: int, max_bands: int) -> np.ndarray:
     """(B·s, 3) float32 rows (cos θ′_i, sin θ′_i, α_i): tap i of the n_b-tap spiral of b bands
     in row (b − 1)·s + i, with α_i = (i + ½)/n_b and θ′_i = 2π·τ_{n_b}·α_i, the tap's angle
     before the pixel's rotation φ (docs/algorithms.md §1); rows i ≥ n_b are 0. Rotating a row's
-    direction by φ gives the spiral's (cos θ_i, sin θ_i), θ_i = θ′_i + φ, so a tap costs the
-    shader a 2×2 rotation instead of a sin and a cos (alchemy.frag's u_spiral)."""
+    direction by φ gives the spiral's (cos θ_i, sin θ_i), θ_i = θ′_i + φ: the spiral the shader
+    walks with :func:`spiral_steps` (and the oracle's, exactly)."""
     rows = np.zeros((max_bands * s, 3), np.float64)
     for b, n in enumerate(band_sample_counts(s, max_bands)):
         alpha = (np.arange(n) + 0.5) / n
         theta = 2.0 * math.pi * spiral_turns(n) * alpha
         rows[b * s : b * s + n] = np.stack([np.cos(theta), np.sin(theta), alpha], 1)
     return rows.astype(np.float32)
+
+
+def spiral_steps(s: int, max_bands: int) -> np.ndarray:
+    """(B, 4) float32: per band count b, (cos Δ, sin Δ, cos Δ/2, sin Δ/2) with
+    Δ = 2π·τ_{n_b}/n_b, the turn between successive taps of the n_b-tap spiral (θ′_0 = Δ/2).
+    alchemy.frag's u_spiral: it turns the pixel's (cos φ, sin φ) by Δ/2 for tap 0 and by Δ
+    for each next tap, so a tap costs a 2×2 rotation instead of a sin and a cos, and the
+    divergent band count costs one uniform read per pixel, not per tap."""
+    rows = []
+    for n in band_sample_counts(s, max_bands):
+        delta = 2.0 * math.pi * spiral_turns(n) / n
+        rows.append((math.cos(delta), math.sin(delta), math.cos(delta / 2), math.sin(delta / 2)))
+    return np.array(rows, np.float32)
 
 
 def std_dev_px(radius: int) -> float:

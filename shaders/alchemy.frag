@@ -48,9 +48,9 @@ uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px, �
 uniform float u_r_full_px;        // r′_full: all B bands from here (LOD), px, ≥ 1
 uniform float u_r_max_px;         // r′_max: near-plane clamp of r′, px, ≥ 1
 uniform float u_rotation;         // φ₀: a frame's offset added to every pixel's φ, rad, [0, 2π); 0 = none
-// (cos θ′_i, sin θ′_i, α_i) of tap i of the n_b-tap spiral, row (b − 1)·s + i, b = 1..B bands
-// (app/derived.py spiral_taps): unit direction before the pixel's rotation, α_i ∈ (0, 1)
-uniform vec3 u_spiral[MAX_BANDS * SAMPLES];  // spiral taps, rows past n_b unused
+// Per band count b = 1..B: the n_b-tap spiral's turn between taps Δ_b = 2π·τ_{n_b}/n_b as
+// (cos Δ_b, sin Δ_b, cos Δ_b/2, sin Δ_b/2) (app/derived.py spiral_steps; lib/alchemy_core.glsl)
+uniform vec4 u_spiral[MAX_BANDS];  // spiral steps, unit (cos, sin) pairs
 
 layout(location = 0) out vec2 o_ao;
 layout(location = 1) out float o_spp;
@@ -80,9 +80,10 @@ void main() {
     int bands = MAX_BANDS;
 #endif
     int n = min(SAMPLES, bands * SPB);
-    int row = (bands - 1) * SAMPLES;
+    float r_step = r_px / float(n);
+    vec4 band = u_spiral[bands - 1];
     float phi = pixel_rotation(px) + u_rotation;
-    vec2 rot = vec2(cos(phi), sin(phi));  // the pixel's one sin and cos
+    vec2 dir = alchemy_spiral_start(vec2(cos(phi), sin(phi)), band);  // one sin and cos
 #if FETCH_ONLY
     float sum = dot(texelFetch(t_normal, px, 0).rg, vec2(1.0));
 #else
@@ -94,7 +95,8 @@ void main() {
         if (i >= n) {
             break;
         }
-        vec2 q = floor(gl_FragCoord.xy + alchemy_tap_offset(u_spiral[row + i], rot, r_px));
+        vec2 q = floor(gl_FragCoord.xy + alchemy_tap_offset(i, r_step, dir));
+        dir = alchemy_spiral_next(dir, band);
         ivec2 Q = ivec2(q);
         if (off_frame(Q, u_size_px)) {
             continue;  // unoccluded: the guard band keeps this out of the picture

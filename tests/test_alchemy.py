@@ -200,25 +200,40 @@ def test_16_bit_depth_without_bias_self_shadows_and_bias_fixes_it(make_pipeline)
     assert worst1 < 1e-3
 
 
-@pytest.mark.parametrize("s,bands", [(12, 3), (16, 2), (9, 1), (96, 8)])
-def test_rotated_spiral_taps_are_the_spiral(s, bands):
-    """alchemy.frag rotates the precomputed taps (app/derived.py spiral_taps) by the pixel's φ
-    with one sin and cos: tap i of n then lies at max(0.75, α_i·r′)·(cos θ_i, sin θ_i),
-    θ_i = 2π·τ_n·α_i + φ (docs/algorithms.md §1), to float32 round-off: within 2e-4 px at
-    r′ = 256 px for every φ the hash gives. (The earlier per-tap cos(θ_i) of a float32 θ_i
-    near 10⁴ rad was off by up to ulp(θ)/2 = 4.9e-4 rad, 0.12 px at that radius.)"""
-    from app.derived import band_sample_counts, spiral_taps, spiral_turns
+@pytest.mark.parametrize(
+    "s,bands,bound", [(12, 3, 2e-4), (16, 2, 3e-4), (9, 1, 2e-4), (96, 8, 1e-3)]
+)
+def test_the_shaders_spiral_walk_is_the_spiral(s, bands, bound):
+    """alchemy.frag walks the spiral: one sin and cos of the pixel's φ, turned by Δ/2 for tap 0
+    and by Δ = 2π·τ_n/n for each next tap (app/derived.py spiral_steps, as float32 2×2
+    rotations). Tap i of n must lie at max(0.75, α_i·r′)·(cos θ_i, sin θ_i), θ_i = 2π·τ_n·α_i + φ
+    (docs/algorithms.md §1; spiral_taps, the oracle's taps), to float32 round-off, for every φ
+    the hash gives: measured at r′ = 256 px, 1.0e-4 px for s = 12 up to 6.8e-4 px for s = 96.
+    (The earlier per-tap cos(θ_i) of a float32 θ_i near 10⁴ rad was off by up to ulp(θ)/2 =
+    4.9e-4 rad, 0.12 px at that radius.)"""
+    from app.derived import band_sample_counts, spiral_steps, spiral_taps, spiral_turns
 
-    taps = spiral_taps(s, bands)
-    assert taps.shape == (bands * s, 3) and taps.dtype == np.float32
-    phi = oracle.rotation(np.arange(64)[:, None], np.arange(64)[None, :]).ravel()
-    assert len(np.unique(phi)) > 500
-    r_px = np.full(len(phi), 256.0, np.float32)
+    f32 = np.float32
+    steps, taps = spiral_steps(s, bands), spiral_taps(s, bands)
+    assert steps.shape == (bands, 4) and steps.dtype == np.float32
+    assert np.abs(np.hypot(steps[:, ::2], steps[:, 1::2]) - 1).max() < 1e-6
+    phi = np.unique(oracle.rotation(np.arange(64)[:, None], np.arange(64)[None, :]))
+    assert len(phi) > 500
+    c, sn = np.cos(phi.astype(np.float64)).astype(f32), np.sin(phi.astype(np.float64)).astype(f32)
+    r_px = np.full(len(phi), 256.0, f32)
     for b, n in enumerate(band_sample_counts(s, bands)):
         assert not taps[b * s + n : (b + 1) * s].any(), "rows past n_b are unused"
+        cd, sd, ch, sh = steps[b]
+        dx, dy = c * ch - sn * sh, sn * ch + c * sh  # alchemy_spiral_start
+        r_step = r_px / f32(n)
         for i in range(n):
-            got = oracle.tap_offsets(np.repeat(taps[b * s + i][None], len(phi), 0), phi, r_px)
+            radius = np.maximum(f32(0.75), (f32(i) + f32(0.5)) * r_step)  # alchemy_tap_offset
+            walk = np.stack([radius * dx, radius * dy], 1)
             alpha = (i + 0.5) / n
             theta = 2 * np.pi * spiral_turns(n) * alpha + phi.astype(np.float64)
-            want = max(0.75, alpha * 256.0) * np.stack([np.cos(theta), np.sin(theta)], 1)
-            assert np.abs(got - want).max() < 2e-4, (n, i)
+            exact = max(0.75, alpha * 256.0) * np.stack([np.cos(theta), np.sin(theta)], 1)
+            assert np.abs(walk - exact).max() < bound, (n, i)
+            # the oracle's taps (the precomputed rows rotated by φ) agree as closely
+            rows = np.repeat(taps[b * s + i][None], len(phi), 0)
+            assert np.abs(oracle.tap_offsets(rows, phi, r_px) - exact).max() < 2e-4
+            dx, dy = (dx * cd - dy * sd).astype(f32), (dy * cd + dx * sd).astype(f32)

@@ -110,8 +110,8 @@ ALCHEMY_SETS = [
 def test_alchemy_compiles_for_every_define_set(programs, params):
     prog = programs.get("fullscreen.vert", "alchemy.frag", alchemy.defines(params))
     prog.set(alchemy.uniforms(params, 600.0, (64, 32)))
-    # and the spiral table fills the shader's array exactly (B·s rows)
-    assert prog.program["u_spiral"].array_length == params.s * params.max_bands
+    # and the spiral steps fill the shader's array exactly (one per band count)
+    assert prog.program["u_spiral"].array_length == params.max_bands
 
 
 @pytest.mark.parametrize("radius", range(0, 9))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.derived import spiral_taps
+from app.derived import spiral_steps
 from app.passes.targets import AOPass
 
 
@@ -31,7 +31,7 @@ def uniforms(
         "u_r_full_px": float(params["r_full_px"]) * px_scale,
         "u_r_max_px": float(params["r_max_px"]) * px_scale,
         "u_rotation": float(rotation),  # φ₀ (rad): a frame's offset (Pipeline.render)
-        "u_spiral": spiral_taps(params["s"], params["max_bands"]),
+        "u_spiral": spiral_steps(params["s"], params["max_bands"]),
     }
 
 

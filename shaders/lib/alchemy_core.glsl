@@ -5,14 +5,26 @@
 // v_i = P_i − C in camera space, n̂ the unit normal at C, z_C < 0 (lib/depth.glsl), so the
 // bias term z_C·β = −β·d grows with distance.
 
-// Offset in pixels of one spiral tap (docs/algorithms.md §1): tap i of n has α = (i + 0.5)/n and
-// θ = 2π·τ·α + φ, at radius max(0.75 px, α·r′), so no tap lands on the centre. The tap's
-// unrotated direction and α come precomputed, tap = (cos θ′, sin θ′, α) with θ′ = 2π·τ·α
-// (app/derived.py spiral_taps), and rot = (cos φ, sin φ) is the pixel's rotation
-// (lib/noise.glsl), taken once per pixel: a tap costs a 2×2 rotation, not a sin and a cos.
-vec2 alchemy_tap_offset(vec3 tap, vec2 rot, float r_px) {
-    vec2 dir = vec2(rot.x * tap.x - rot.y * tap.y, rot.y * tap.x + rot.x * tap.y);
-    return max(0.75, tap.z * r_px) * dir;
+// The spiral taps (docs/algorithms.md §1): tap i of n has α_i = (i + 0.5)/n and
+// θ_i = Δ·(i + 0.5) + φ with Δ = 2π·τ_n/n and φ the pixel's rotation (lib/noise.glsl), at
+// radius max(0.75 px, α_i·r′), so no tap lands on the centre. Successive taps differ by the
+// fixed turn Δ, so the direction is rotated from tap to tap by (cos Δ, sin Δ), precomputed
+// per band count with (cos Δ/2, sin Δ/2): band = (cos Δ, sin Δ, cos Δ/2, sin Δ/2)
+// (app/derived.py spiral_steps). A pixel takes one sin and cos, of φ; a tap, a 2×2 rotation.
+
+// Direction of tap 0: rot = (cos φ, sin φ) turned by Δ/2.
+vec2 alchemy_spiral_start(vec2 rot, vec4 band) {
+    return vec2(rot.x * band.z - rot.y * band.w, rot.y * band.z + rot.x * band.w);
+}
+
+// Direction of the next tap: dir turned by Δ.
+vec2 alchemy_spiral_next(vec2 dir, vec4 band) {
+    return vec2(dir.x * band.x - dir.y * band.y, dir.y * band.x + dir.x * band.y);
+}
+
+// Offset in pixels of tap i in direction dir, r_step = r′/n: max(0.75, (i + 0.5)·r′/n)·dir.
+vec2 alchemy_tap_offset(int i, float r_step, vec2 dir) {
+    return max(0.75, (float(i) + 0.5) * r_step) * dir;
 }
 
 // One term of the sum. Returns 0 (never NaN) for coincident points: the numerator is
