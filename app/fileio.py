@@ -8,8 +8,9 @@
   fsync the folder. A crash, a full disk, Ctrl-C or SIGTERM mid-write leaves the previous file
   intact, never a truncated one, and no temporary file behind (app/interrupts.py turns SIGTERM
   into an exception that the cleanup sees). Temporary files that a killed run left beside the
-  target (older than this process) are removed by the next write to the same path. A failure
-  is an :class:`OutputError` that says the previous file is unchanged.
+  target (``.NAME.<pid>.*.tmp`` of a process that is gone, or any older than this process)
+  are removed by the next write to the same path. A failure is an :class:`OutputError` that
+  says the previous file is unchanged.
 - :class:`ResultsFolder`: a command that fills a folder (compare, sweep, stability) refuses a
   folder holding earlier results unless ``force``, and when it replaces them removes the files
   of the previous run that this run did not write again, listed in the manifest
@@ -125,7 +126,7 @@ def _probe(folder: Path, name: str, what: str, shown: Path, need: int) -> None:
         )
     tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=TMP_SUFFIX, dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}.{os.getpid()}.", suffix=TMP_SUFFIX, dir=folder)
         try:
             os.write(fd, b"\0" * max(1, min(int(need), 1 << 20)))
         finally:
@@ -183,18 +184,40 @@ def _process_start() -> float:
 PROCESS_START = _process_start()
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: another user's process, running
+        return True
+    return True
+
+
+def _tmp_prefix(path: Path) -> str:
+    """``.NAME.<pid>.``: the writer's process id tells a killed run's file from a live one's."""
+    return f".{path.name}.{os.getpid()}."
+
+
 def stale_temporaries(path: str | Path) -> list[Path]:
-    """Temporary files that an earlier, killed write to ``path`` left beside it."""
+    """Temporary files that an earlier, killed write to ``path`` left beside it: those of a
+    process that no longer runs, and any other ``.NAME.*.tmp`` older than this process."""
     path = Path(path)
     name = f".{glob.escape(path.name)}.*{TMP_SUFFIX}"
     pattern = os.path.join(glob.escape(str(path.parent)), name)
     out = []
     for found in glob.glob(pattern):
+        middle = os.path.basename(found)[len(path.name) + 2 : -len(TMP_SUFFIX)]
+        pid = middle.partition(".")[0]
         try:
-            if os.stat(found).st_mtime < PROCESS_START:
-                out.append(Path(found))
+            if pid.isdigit() and int(pid) != os.getpid():
+                stale = not _alive(int(pid))
+            else:
+                stale = os.stat(found).st_mtime < PROCESS_START
         except OSError:
-            pass
+            continue
+        if stale:
+            out.append(Path(found))
     return out
 
 
@@ -238,7 +261,7 @@ def atomic_write(path: str | Path, write: Callable[[str], None], mode: int | Non
         raise OutputError(f"{path}: cannot create its folder ({reason(exc)})") from None
     _remove_stale(path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(path), suffix=TMP_SUFFIX, dir=path.parent)
         os.close(fd)
     except OSError as exc:
         raise _write_failed(path, exc) from None

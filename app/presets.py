@@ -436,7 +436,9 @@ def decode_json(data: bytes | str, where: str) -> Any:
     except _Refused as exc:
         raise PresetError(f"{where}: {exc}") from None
     except json.JSONDecodeError as exc:
-        msg = exc.msg.removesuffix(" starting at")  # "Unterminated string starting at"
+        # json's "Unterminated string starting at", "Invalid control character at": the
+        # position follows.
+        msg = exc.msg.removesuffix(" at").removesuffix(" starting")
         raise PresetError(
             f"{where}: not valid JSON: {msg} at line {exc.lineno} column {exc.colno}"
         ) from None

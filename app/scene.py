@@ -238,7 +238,7 @@ def _read_gltf_json(path: Path) -> dict:
         raise SceneError(
             path,
             f"malformed JSON (line {e.lineno}, column {e.colno}: "
-            f"{e.msg.removesuffix(' starting at')})",
+            f"{e.msg.removesuffix(' at').removesuffix(' starting')})",
         ) from e
     if not isinstance(gltf, dict) or not ("asset" in gltf or "meshes" in gltf):
         raise SceneError(path, "not a glTF (JSON without 'asset' or 'meshes')")
@@ -767,7 +767,7 @@ def _prepare(path: Path, gltf: dict, geom, key: tuple[int, int] | None, label: s
         bad_f |= bad_v[np.clip(faces, 0, max(n - 1, 0))].any(axis=1)
     if bad_f.any() or bad_v.any():
         n_nan = int(bad_f.sum()) - n_range
-        if n_nan:
+        if n_nan and n_nan < len(faces):  # all of them: the caller says so (skip or error)
             warnings.warn(
                 f"{path}: mesh '{label}': dropped {n_nan} triangles with non-finite positions",
                 SceneWarning,
@@ -1051,8 +1051,15 @@ def _build_scene(path: Path, gltf: dict, tm) -> Scene:
         if prep is not None:
             meshes.append(_world_mesh(path, prep, matrix, label))
 
+    nan_only = sorted(g for g, p in prepared.items() if p.nonfinite and not len(p.faces))
+    if meshes and nan_only:
+        warnings.warn(
+            f"{path}: mesh {', '.join(map(repr, nan_only))}: every triangle has NaN or Inf "
+            "positions; skipped",
+            SceneWarning,
+            stacklevel=3,
+        )
     if not meshes:
-        nan_only = sorted(g for g, p in prepared.items() if p.nonfinite and not len(p.faces))
         if nan_only:
             raise SceneError(
                 path,

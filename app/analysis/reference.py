@@ -666,8 +666,7 @@ def compute(
             except Exception as e:  # truncated, empty, foreign: any failure means recompute
                 why = str(e).splitlines()[0] if str(e) else type(e).__name__
                 warnings.warn(
-                    f"{path}: unreadable reference cache ({type(e).__name__}: {why}); "
-                    "recomputing",
+                    f"{path}: unreadable reference cache ({type(e).__name__}: {why}); recomputing",
                     stacklevel=2,
                 )
             ref = make(ref.tracer)  # a fresh accumulator; keep the built BVH
@@ -699,7 +698,7 @@ def _result(ref: Reference, seconds: float, cached: bool, path) -> ReferenceResu
 
 def _load(path: Path, ref: Reference) -> float:
     """Fill ``ref`` from a cache entry; returns its tracing time. Raises on any defect."""
-    with np.load(path, allow_pickle=False) as z:
+    with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # closed on any error
         version = int(z["format"]) if "format" in z.files else None
         if version != CACHE_FORMAT:
             raise ValueError(f"cache format {version}, expected {CACHE_FORMAT}")
