@@ -6,6 +6,11 @@ The scene, parameters and camera are resolved exactly as ``aostudio render`` res
 window is the frame ``render`` writes. ``--screenshot FILE`` renders until the views have
 settled at full resolution, writes a PNG of the whole window and exits. Without an X or Wayland
 display, ``--screenshot`` runs on GLFW's null platform with an EGL context (no window at all).
+
+A script gets a clear failure, not a wrong image: with ``--screenshot`` the file is checked
+before the window opens (app/fileio.py), and a scene, preset or camera that fails to load
+ends the command with status 2 and the reason (the interactive GUI falls back to the default
+scene or parameters instead, and says so in the window).
 """
 
 from __future__ import annotations
@@ -47,8 +52,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def cmd_gui(args: argparse.Namespace) -> int:
-    if args.screenshot is not None and args.screenshot.suffix.lower() != ".png":
-        raise UsageError(f"--screenshot {args.screenshot}: the file must end in .png")
+    if args.screenshot is not None:
+        from app.fileio import check_output
+
+        if args.screenshot.suffix.lower() != ".png":
+            raise UsageError(f"--screenshot {args.screenshot}: the file must end in .png")
+        w, h = args.window
+        check_output(args.screenshot, "--screenshot", need=w * h)
+        args.preloaded_scene = _checked_inputs(args)
     if not has_display():
         if args.screenshot is None:
             raise UsageError(
@@ -62,3 +73,17 @@ def cmd_gui(args: argparse.Namespace) -> int:
     from app.gui.studio import run
 
     return run(args)
+
+
+def _checked_inputs(args: argparse.Namespace):
+    """For a scripted screenshot: load the scene and resolve the preset, ``--set`` and camera
+    the way ``render`` does, so that any mistake is an error (exit 2) rather than a fallback.
+    Returns the scene, for the studio to use."""
+    from app.frontend import load_scene_arg, resolve_camera, resolve_params
+
+    scene = load_scene_arg(args.scene)
+    camera = resolve_camera(
+        scene, tuple(args.size), args.camera, args.look_from, args.look_at, args.fov
+    )
+    resolve_params(scene, args.preset, args.set, say=lambda _text: None, camera=camera)
+    return scene

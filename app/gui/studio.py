@@ -143,7 +143,11 @@ class Studio:
 
     def run(self) -> int:
         immapp.run(self.runner_params(), self.add_ons())
-        if self.screenshot_path is not None and self.screenshot_written is None:
+        if (
+            self.screenshot_path is not None
+            and self.screenshot_written is None
+            and not self._no_screenshot
+        ):
             self._write_final_screenshot(self.screenshot_path)
         return self.exit_code
 
@@ -198,13 +202,29 @@ class Studio:
         self._install_drop()
         self.ready = True
 
+    def _scripted_failure(self, text: str) -> None:
+        """A screenshot is for a script: a fallback would be the wrong image with success.
+        Say why, write nothing, exit with status 2."""
+        self.error(text)
+        self.exit_code = 2
+        self._no_screenshot = True
+        try:
+            hello_imgui.get_runner_params().app_shall_exit = True
+        except Exception:  # the runner has already ended (the final screenshot)
+            pass
+
+    _no_screenshot = False
+
     def _open_initial_scene(self) -> None:
         args = self.args
         path = Path(args.scene) if args.scene else DEFAULT_SCENE
         try:
-            scene = load_scene(path)
+            scene = getattr(args, "preloaded_scene", None) or load_scene(path)
         except SceneError as exc:
-            self.error(f"{exc}; showing the default scene instead")
+            if self.screenshot_path is not None:
+                self._scripted_failure(str(exc))
+            else:
+                self.error(f"{exc}; showing the default scene instead")
             path = DEFAULT_SCENE
             scene = load_scene(path)
         self.sd = scene_defaults(scene.diagonal)
@@ -212,15 +232,21 @@ class Studio:
         try:
             params = resolve_params(scene, args.preset, args.set, say=self.say)
             preset = args.preset
-        except (store.presets.PresetError, ParamError) as exc:
-            self.error(f"{exc}; starting from the scene's defaults")
+        except (store.presets.PresetError, ParamError, UsageError) as exc:
+            if self.screenshot_path is not None:
+                self._scripted_failure(str(exc))
+            else:
+                self.error(f"{exc}; starting from the scene's defaults")
             params, preset = Params(self.sd), None
         try:
             camera = resolve_camera(
                 scene, tuple(args.size), args.camera, args.look_from, args.look_at, args.fov
             )
         except (UsageError, ValueError) as exc:
-            self.error(f"{exc}; using the scene's default camera")
+            if self.screenshot_path is not None:
+                self._scripted_failure(str(exc))
+            else:
+                self.error(f"{exc}; using the scene's default camera")
             camera = scene.default_camera(args.size[0] / args.size[1])
         self._set_scene(scene, path, camera)
         self.renderer = Renderer(self.ctx, scene, tuple(args.size), params)
@@ -568,7 +594,7 @@ class Studio:
                     self.error(str(exc2))
 
             self.ui.confirm = panels.Confirm(
-                f"{exc}\nReplace it? (the old file is kept as NAME.bak)",
+                f"{exc}\nReplace it? (the old file is kept as a numbered backup NAME.N.bak)",
                 forced,
                 yes="Replace it",
                 offer_save=False,
@@ -678,6 +704,8 @@ class Studio:
     def _screenshot_logic(self, now: float) -> None:
         if self.screenshot_path is None or self.screenshot_written is not None:
             return
+        if self._no_screenshot:
+            return
         r = self.renderer
         if r is not None and r.settled and not self.interacting:
             self._settled_frames += 1
@@ -702,9 +730,8 @@ class Studio:
         data = self.ctx.screen.read(viewport=(0, 0, w, h), components=3)
         _ = self.ctx.error  # screen.read leaves a spurious GL error on some drivers
         img = np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1]
-        from app.views import write_png
-
-        write_png(img, path)
+        if not self._write_screenshot(img, path):
+            return
         self.screenshot_written = path
         print(path)
         if self._exit_after_screenshot:
@@ -716,11 +743,21 @@ class Studio:
             self.error("no frame was drawn: no screenshot")
             self.exit_code = 1
             return
+        if self._write_screenshot(np.ascontiguousarray(img[..., :3]), path):
+            self.screenshot_written = path
+            print(path)
+
+    def _write_screenshot(self, img: np.ndarray, path: Path) -> bool:
+        """Write the PNG; on failure say why once, and exit with status 2 instead of trying
+        again every frame."""
         from app.views import write_png
 
-        write_png(np.ascontiguousarray(img[..., :3]), path)
-        self.screenshot_written = path
-        print(path)
+        try:
+            write_png(img, path)
+        except OSError as exc:
+            self._scripted_failure(f"--screenshot: {exc}")
+            return False
+        return True
 
     def _before_exit(self) -> None:
         self.live.stop()
