@@ -134,6 +134,8 @@ def test_parts_add_up_to_the_total(make_pipeline):
         assert shares == pytest.approx(1.0, abs=1e-9)
         means = sum(m.stats[p]["mean"] for p in errors.PARTS)
         assert means == pytest.approx(m.stats["total"]["mean"], abs=1e-9)
+        combined = m.stats["bias"]["mean"] + m.stats["residual"]["mean"]
+        assert combined == pytest.approx(m.stats["total"]["mean"], abs=1e-9)
 
 
 def test_noise_falls_with_samples_while_the_screen_space_part_stays(make_pipeline):

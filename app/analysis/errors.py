@@ -19,6 +19,10 @@ negative = too dark) and the 99th percentile of its magnitude, and by its ``shar
 total's mean square, mean(part·total)/mean(total²): the shares add up to 1, and a negative
 share is a part that cancels others (the filter removing noise).
 
+Two sums are summarised as well (``COMBINED``): ``bias`` = screen_space + estimator = C − W,
+which no sample count, band count, filter or AO resolution changes, and ``residual`` = noise +
+filter = F − C, which is all that those settings trade.
+
 The converged estimate [choice]: every sample-count parameter of the method (its registry
 entry's ``samples``) at the table's maximum (Alchemy s = 96 with the same B, VO N = 64, HBAO
 N_d = N_s = 32), the filter skipped, and the frame rendered ``ROTATIONS`` times with the
@@ -48,6 +52,7 @@ from app.params import lookup
 from app.views import _font, caption, grid
 
 __all__ = [
+    "COMBINED",
     "PARTS",
     "ROTATIONS",
     "Decomposition",
@@ -61,6 +66,9 @@ __all__ = [
 ]
 
 PARTS = ("screen_space", "estimator", "noise", "filter")
+# Sums of parts worth reading on their own: what no sample count or filter setting removes
+# (C − W), and what s, B, R and the AO resolution trade between them (F − C).
+COMBINED = {"bias": ("screen_space", "estimator"), "residual": ("noise", "filter")}
 PART_TITLES = {
     "total": ("total", "filtered − world truth"),
     "screen_space": ("screen space", "depth truth − world truth"),
@@ -128,7 +136,7 @@ class MethodErrors:
     converged_stderr: np.ndarray
     seconds: float  # rendering the converged estimate
     maps: dict[str, np.ndarray] = field(default_factory=dict)  # "total" and the PARTS
-    stats: dict[str, dict] = field(default_factory=dict)
+    stats: dict[str, dict] = field(default_factory=dict)  # the maps' and COMBINED's
 
     @property
     def sum_error(self) -> float:
@@ -224,6 +232,8 @@ def decompose(
             "filter": F - R,
         }
         m.stats = {k: _stats(v, m.maps["total"], mask) for k, v in m.maps.items()}
+        for name, (p, q) in COMBINED.items():
+            m.stats[name] = _stats(m.maps[p] + m.maps[q], m.maps["total"], mask)
         methods[a] = m
     seconds["converged"] = float(sum(c[2] for c in converged.values()))
     return Decomposition(methods, mask, r, T, int(rays), int(rotations), world, screen, seconds)
@@ -245,6 +255,10 @@ def summary(dec: Decomposition, *, scene: str = "", size=None, params=None) -> d
             "version": screen_truth.SCREEN_VERSION,
         },
         "parts": {k: " = ".join(PART_TITLES[k]) for k in ("total", *PARTS)},
+        "combined": {
+            "bias": "screen_space + estimator = converged − world truth",
+            "residual": "noise + filter = filtered − converged",
+        },
         "methods": {},
         "seconds": {k: round(v, 3) for k, v in dec.seconds.items()},
     }
@@ -257,6 +271,7 @@ def summary(dec: Decomposition, *, scene: str = "", size=None, params=None) -> d
         entry = {k: m.stats[k] for k in ("total", *PARTS)}
         entry.update(
             {
+                "combined": {k: {"parts": list(v), **m.stats[k]} for k, v in COMBINED.items()},
                 "truth": m.truth,
                 "sum_error": m.sum_error,
                 "converged": {name: int(lookup(name).hi) for name in REGISTRY[a].samples},
