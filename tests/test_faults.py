@@ -1,0 +1,842 @@
+"""Fault injection: every command fails early, clearly and without hanging, and never damages
+an output. One test (or a few) per row of the fault table:
+
+ 1 gui --screenshot to an unwritable path          9 glTF structure errors, NaN, scale 0
+ 2 a corrupted reference cache                    10 gui --screenshot with a broken scene/preset
+ 3 --out read-only / under a file / full disk     11 preset backups and read-only presets
+ 4 Ctrl-C at any moment                           12 SIGTERM/SIGKILL during a write
+ 5 results folders of an earlier run              13 warnings without our source lines
+ 6 `aostudio` with no arguments                   14 preset diff of a 50 MB comment
+ 7 tune --out checked before the search           15 small ones (JSON message, --falloff)
+ 8 scenes from 1e-6 m to 1e7 m across
+
+Renders are tiny (64x36 and less) with few rays. Subprocesses where a signal, a GUI or
+another user is involved; the CLI in-process (app.cli.main) everywhere else.
+
+"Read-only folder" as root: the command runs as user 65534 (root ignores permission bits); a
+path under a regular file is the other variant. "Full disk": a 64 KiB tmpfs, which needs root
+(skipped with the reason otherwise; in CI as root the mount must work).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app import DEFAULT_SCENE, ROOT, cli, fileio
+from app import presets as P
+from app.interrupts import deferred, handlers, shielded
+
+SMALL = ["--size", "64x36"]
+TINY = ["--size", "32x18"]
+
+
+# --- helpers ------------------------------------------------------------------------------------
+
+
+def run(argv, capsys):
+    """The CLI in-process: (exit status, stdout, stderr)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # every run shows its warnings, as a fresh process does
+        code = cli.main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def env(tmp_path: Path | None = None) -> dict:
+    e = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    e["PYTHONPATH"] = str(ROOT)
+    if tmp_path is not None:
+        e["AOSTUDIO_CACHE"] = str(tmp_path / "cache")
+    return e
+
+
+def command(argv) -> list[str]:
+    return [sys.executable, "-m", "app.cli", *[str(a) for a in argv]]
+
+
+def sub(argv, tmp_path=None, timeout=60, nobody=False) -> subprocess.CompletedProcess:
+    """The CLI in a subprocess (a fresh interpreter, as a user runs it); ``nobody``: as a user
+    that permission bits apply to (:func:`unprivileged`)."""
+    cmd, fn = unprivileged(command(argv)) if nobody else (command(argv), None)
+    return subprocess.run(
+        cmd,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env(tmp_path),
+        timeout=timeout,
+        preexec_fn=fn,
+    )
+
+
+_NOBODY: list | None = None
+
+
+def unprivileged(cmd: list[str]) -> tuple[list[str], object]:
+    """(command, preexec_fn) that runs ``cmd`` respecting permission bits: as root, as user
+    65534 (by setpriv when there is one, else setuid in the child). Skips the test, saying
+    why, when user 65534 cannot start the interpreter at all."""
+    global _NOBODY
+    if os.geteuid() != 0:
+        return cmd, None
+
+    def drop():
+        os.setgroups([])
+        os.setgid(65534)
+        os.setuid(65534)
+
+    if _NOBODY is None:
+        setpriv = shutil.which("setpriv")
+        ways = [(["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"], None)]
+        ways = (ways if setpriv else []) + [([], drop)]
+        _NOBODY = []
+        for prefix, fn in ways:
+            try:
+                ok = (
+                    subprocess.run(
+                        [*prefix, sys.executable, "-c", "import app"],
+                        cwd=ROOT,
+                        env=env(),
+                        preexec_fn=fn,
+                        capture_output=True,
+                        timeout=60,
+                    ).returncode
+                    == 0
+                )
+            except OSError:
+                ok = False
+            if ok:
+                _NOBODY = [prefix, fn]
+                break
+    if not _NOBODY:
+        pytest.skip(
+            "read-only-folder variant: as root permission bits do not apply, and user 65534 "
+            f"cannot start {sys.executable} (neither by setpriv nor by setuid)"
+        )
+    prefix, fn = _NOBODY
+    return [*prefix, *cmd], fn
+
+
+def one_error_line(err: str, *needles: str) -> str:
+    """stderr is exactly one ``aostudio: error:`` line holding every needle (after any
+    ``notice:`` lines about the parameters); no traceback."""
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("notice: ")]
+    assert "Traceback" not in err, err
+    assert len(lines) == 1, err
+    assert lines[0].startswith("aostudio: error: "), err
+    for n in needles:
+        assert str(n) in lines[0], (n, err)
+    return lines[0]
+
+
+def sha(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def temporaries(folder: Path) -> list[str]:
+    return sorted(p.name for p in Path(folder).iterdir() if p.name.endswith(".tmp"))
+
+
+@pytest.fixture
+def shared_tmp():
+    """A folder user 65534 can enter (pytest's tmp_path is private to root)."""
+    d = Path(tempfile.mkdtemp(prefix="aostudio-faults-", dir="/tmp"))
+    d.chmod(0o755)
+    yield d
+    for p in d.rglob("*"):
+        if p.is_dir():
+            p.chmod(0o755)
+    shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.fixture
+def read_only(shared_tmp):
+    d = shared_tmp / "ro"
+    d.mkdir()
+    (d / "old.png").write_bytes(b"earlier")
+    d.chmod(0o555)
+    return d
+
+
+@pytest.fixture
+def under_a_file(tmp_path):
+    f = tmp_path / "plain.txt"
+    f.write_text("a regular file\n")
+    return f
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 KiB tmpfs filled to the last byte (ENOSPC on any write), unmounted after."""
+    d = tmp_path / "disk"
+    d.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("ENOSPC variant: mounting a 64 KiB tmpfs needs root")
+    res = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(d)], capture_output=True, text=True
+    )
+    if res.returncode != 0:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI runs as root and must mount a tmpfs: {res.stderr.strip()}")
+        pytest.skip(f"ENOSPC variant: cannot mount a tmpfs here ({res.stderr.strip()})")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+
+
+def fill(disk: Path, leave: int = 0) -> None:
+    """Fill ``disk`` so that only ``leave`` bytes stay free."""
+    free = shutil.disk_usage(disk).free
+    with open(disk / "ballast", "ab") as f:
+        try:
+            f.write(b"\0" * max(0, free - leave))
+        except OSError:
+            pass
+
+
+# --- glTF files with known faults ---------------------------------------------------------------
+
+QUAD = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+QUAD_IDX = np.array([0, 1, 2, 0, 2, 3], np.uint32)
+
+
+def gltf_file(
+    folder: Path,
+    positions=QUAD,
+    indices=QUAD_IDX,
+    *,
+    name="t.gltf",
+    uri="t.bin",
+    cut_bin=0,
+    view_extra=0,
+    node=None,
+) -> Path:
+    """A one-quad glTF with an external .bin; ``cut_bin`` bytes are cut off the .bin,
+    ``view_extra`` makes the POSITION view claim more than its buffer has, ``node`` replaces
+    the mesh node's transform fields."""
+    pos = np.ascontiguousarray(positions, np.float32)
+    idx = np.ascontiguousarray(indices, np.uint32)
+    blob = pos.tobytes() + idx.tobytes()
+    g = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": "quad", **(node or {})}],
+        "meshes": [{"name": "quad", "primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "buffers": [{"byteLength": len(blob), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": pos.nbytes + view_extra},
+            {"buffer": 0, "byteOffset": pos.nbytes, "byteLength": idx.nbytes},
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": len(pos), "type": "VEC3"},
+            {"bufferView": 1, "componentType": 5125, "count": len(idx), "type": "SCALAR"},
+        ],
+    }
+    if uri == "t.bin":
+        (folder / "t.bin").write_bytes(blob[: len(blob) - cut_bin])
+    path = folder / name
+    path.write_text(json.dumps(g))
+    return path
+
+
+def scaled_gear_stage(factor: float, out: Path) -> Path:
+    """The default scene under a root node scaled by ``factor`` (its camera's clip planes
+    scaled with it), written as a .glb."""
+    data = DEFAULT_SCENE.read_bytes()
+    n = struct.unpack_from("<I", data, 12)[0]
+    g = json.loads(data[20 : 20 + n])
+    g["nodes"].append({"name": "scale", "scale": [factor] * 3, "children": g["scenes"][0]["nodes"]})
+    g["scenes"][0]["nodes"] = [len(g["nodes"]) - 1]
+    for cam in g.get("cameras", []):
+        cam["perspective"]["znear"] *= factor
+        cam["perspective"]["zfar"] *= factor
+    text = json.dumps(g).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<2I", len(text), 0x4E4F534A) + text + data[20 + n :]
+    out.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    return out
+
+
+# --- 1: gui --screenshot to an unwritable path ----------------------------------------------------
+
+
+@pytest.mark.parametrize("where", ["read_only", "under_a_file"])
+def test_gui_screenshot_to_an_unwritable_path_exits_at_once(where, request):
+    folder = request.getfixturevalue(where)
+    shot = folder / "shot.png"
+    t0 = time.monotonic()
+    res = sub(["gui", *TINY, "--screenshot", shot], timeout=30, nobody=where == "read_only")
+    assert time.monotonic() - t0 < 15
+    assert res.returncode == 2
+    one_error_line(res.stderr, f"--screenshot {shot}")
+    assert not shot.exists()
+
+
+def test_gui_screenshot_write_failure_is_reported_once_not_every_frame(tmp_path, under_a_file):
+    """The window's own write (past the early check, which is switched off here) fails once,
+    says so and exits 2 instead of retrying every frame at 100 % CPU."""
+    shot = under_a_file / "shot.png"
+    script = (
+        "import sys; from app import fileio, cli\n"
+        "fileio.check_output = lambda path, *a, **k: path\n"
+        "sys.exit(cli.main(sys.argv[1:]))\n"
+    )
+    argv = ["gui", *TINY, "--window", "160x100", "--screenshot", str(shot)]
+    t0 = time.monotonic()
+    res = subprocess.run(
+        [sys.executable, "-c", script, *argv],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env(tmp_path),
+        timeout=60,
+    )
+    assert time.monotonic() - t0 < 45
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if "shot.png" in ln]
+    assert len(lines) == 1 and lines[0].startswith("aostudio gui: --screenshot: "), res.stderr
+    assert "a file is in the way" in lines[0]
+
+
+# --- 2: a corrupted reference cache heals itself --------------------------------------------------
+
+
+REFERENCE = ["render", "--algo", "reference", "--rays", "2", *TINY]
+
+
+@pytest.fixture(scope="module")
+def cached_reference(gl, tmp_path_factory):
+    """A good cache entry and the truth it holds, made once for the variants below."""
+    folder = tmp_path_factory.mktemp("reference")
+    saved = os.environ.get("AOSTUDIO_CACHE")
+    os.environ["AOSTUDIO_CACHE"] = str(folder / "cache")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            assert cli.main([*REFERENCE, "--out", str(folder / "a.npy")]) == 0
+    finally:
+        if saved is None:
+            os.environ.pop("AOSTUDIO_CACHE")
+        else:
+            os.environ["AOSTUDIO_CACHE"] = saved
+    (entry,) = (folder / "cache" / "reference").glob("*.npz")
+    return entry.name, entry.read_bytes(), np.load(folder / "a.npy")
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "wrong version", "missing array"])
+def test_corrupted_reference_cache_is_reported_and_recomputed(
+    cached_reference, tmp_path, capsys, monkeypatch, damage
+):
+    monkeypatch.setenv("AOSTUDIO_CACHE", str(tmp_path / "cache"))
+    argv = [*REFERENCE, "--out", tmp_path / "a.npy"]
+    name, good, first = cached_reference
+    entry = tmp_path / "cache" / "reference" / name
+    entry.parent.mkdir(parents=True)
+    entry.write_bytes(good)
+    if damage == "truncated":
+        entry.write_bytes(good[: len(good) // 2])
+    elif damage == "empty":
+        entry.write_bytes(b"")
+    else:
+        with np.load(entry) as z:
+            arrays = dict(z)
+        if damage == "wrong version":
+            arrays["format"] = np.array(999)
+        else:
+            arrays.pop(next(k for k in arrays if k.startswith("sum_")))
+        with open(entry, "wb") as f:
+            np.savez(f, **arrays)
+    code, _, err = run(argv, capsys)
+    assert code == 0, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("aostudio: warning: ") and "unreadable reference cache" in lines[0]
+    assert "recomputing" in lines[0]
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), first)  # the same truth again
+    code, _, err = run(argv, capsys)  # healed: read back without a word
+    assert code == 0 and err == ""
+    assert temporaries(entry.parent) == []
+
+
+# --- 3: --out read-only, under a regular file, on a full disk -----------------------------------
+
+OUT_COMMANDS = {
+    "render": lambda out: ["render", *TINY, "--out", out / "x.png"],
+    "compare": lambda out: ["compare", *TINY, "--rays", "1", "--out", out / "cmp"],
+    "sweep": lambda out: ["sweep", *TINY, "--grid", "s=6", "--rays", "1", "--out", out / "sw"],
+    "stability": lambda out: ["stability", *TINY, "--large", "none", "--out", out / "st"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(OUT_COMMANDS))
+def test_out_under_a_regular_file_is_refused_before_any_work(name, under_a_file, capsys):
+    argv = OUT_COMMANDS[name](under_a_file)
+    code, stdout, err = run(argv, capsys)
+    assert code == 2
+    one_error_line(err, f"--out {argv[-1]}", f"{under_a_file} is a file, not a folder")
+    assert "r = " not in stdout  # refused before the scene was even loaded
+
+
+@pytest.mark.parametrize("name", sorted(OUT_COMMANDS))
+def test_out_in_a_read_only_folder_is_refused_before_any_work(name, read_only):
+    argv = OUT_COMMANDS[name](read_only)
+    res = sub(argv, nobody=True)
+    assert res.returncode == 2, res.stderr
+    one_error_line(res.stderr, f"--out {argv[-1]}", "permission denied")
+    assert "r = " not in res.stdout
+    assert sorted(p.name for p in read_only.iterdir()) == ["old.png"]
+
+
+@pytest.mark.parametrize("name", sorted(OUT_COMMANDS))
+def test_out_on_a_full_disk_is_refused_before_any_work(name, full_disk, capsys):
+    fill(full_disk)
+    argv = OUT_COMMANDS[name](full_disk)
+    code, stdout, err = run(argv, capsys)
+    assert code == 2
+    line = one_error_line(err, f"--out {argv[-1]}")
+    assert "no space left" in line or "not enough room" in line
+    assert "r = " not in stdout
+
+
+def test_a_full_disk_while_writing_is_one_line_and_the_old_file_stays(gl, full_disk, capsys):
+    out = full_disk / "a.png"
+    code, _, err = run(["render", *SMALL, "--out", out], capsys)
+    assert code == 0, err
+    before = sha(out)
+    fill(full_disk, leave=8192)  # room for the early check (64·36 bytes), not for the PNG
+    code, _, err = run(["render", *SMALL, "--set", "r=0.3", "--out", out], capsys)
+    assert code == 2
+    one_error_line(err, f"{out}: could not write it (no space left", "previous file is unchanged")
+    assert sha(out) == before and temporaries(full_disk) == []
+
+
+def test_a_permission_error_while_writing_is_one_line_and_the_old_file_stays(tmp_path):
+    out = tmp_path / "a.png"
+    out.write_bytes(b"earlier")
+
+    def write(tmp):
+        Path(tmp).write_bytes(b"half")
+        raise PermissionError(13, "Permission denied", tmp)
+
+    with pytest.raises(fileio.OutputError) as info:
+        fileio.atomic_write(out, write)
+    assert str(info.value) == (
+        f"{out}: could not write it (permission denied); the previous file is unchanged"
+    )
+    assert out.read_bytes() == b"earlier" and temporaries(tmp_path) == []
+
+
+# --- 4: Ctrl-C at any moment --------------------------------------------------------------------
+
+
+def test_ctrl_c_at_any_moment_is_rc_130_one_line_and_untouched_outputs(gl, tmp_path):
+    """SIGINT into a render (a long ray-traced truth), at moments from the imports (trimesh's
+    import swallowed it: rc 0 and the file replaced) to the middle of the tracing."""
+    out = tmp_path / "a.npy"
+    out.write_bytes(b"the earlier output")
+    before = sha(out)
+    argv = ["render", "--algo", "reference", "--rays", "100000", *SMALL, "--out", out]
+    for delay in (0.3, 0.9, 1.8, 3.5):
+        proc = subprocess.Popen(
+            command(argv),
+            cwd=ROOT,
+            env=env(tmp_path),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130, (delay, err)
+        assert err == "aostudio: interrupted\n", (delay, err)
+        assert sha(out) == before and temporaries(tmp_path) == []
+
+
+def test_an_interrupt_in_an_import_is_held_until_it_returns():
+    """Inside the CLI's handlers, SIGINT during an import (or a deferred block) that swallows
+    BaseException, as trimesh's imports do, still ends in KeyboardInterrupt afterwards."""
+    before = signal.getsignal(signal.SIGINT)
+    with handlers():
+        with pytest.raises(KeyboardInterrupt):
+            with deferred():
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    time.sleep(0.05)
+                except BaseException:  # what trimesh does around its optional imports
+                    pytest.fail("the interrupt was raised inside the import")
+        reached = False
+        with pytest.raises(KeyboardInterrupt):
+            with shielded():
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    time.sleep(0.5)
+                except BaseException:
+                    reached = True  # swallowed, as trimesh's loaders do
+        assert reached
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+# --- 5: results folders of an earlier run -------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["compare", "sweep", "stability"])
+def test_a_folder_of_earlier_results_is_refused_without_force(name, tmp_path, capsys):
+    folder = tmp_path / "results"
+    folder.mkdir()
+    earlier = {"compare": "metrics.json", "sweep": "points.csv", "stability": "report.md"}[name]
+    (folder / earlier).write_text("an earlier run\n")
+    argv = OUT_COMMANDS[name](tmp_path)
+    argv[-1] = folder
+    code, stdout, err = run(argv, capsys)
+    assert code == 2
+    one_error_line(err, f"--out {folder}", earlier, "--force")
+    assert (folder / earlier).read_text() == "an earlier run\n" and "r = " not in stdout
+
+
+def test_stability_force_replaces_the_report_and_leaves_no_stale_thumbnails(
+    gl, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setenv("AOSTUDIO_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "st"
+    base = ["stability", *TINY, "--large", "none", "--algos", "alchemy", "--out", folder]
+    code, _, err = run([*base, "--only", "plane d16"], capsys)
+    assert code in (0, 1), err
+    thumbs = sorted(p.name for p in (folder / "thumbs").iterdir())
+    assert len(thumbs) > 1
+    (folder / "notes.txt").write_text("mine\n")
+    code, _, err = run([*base, "--only", "plane d16, β = 0"], capsys)
+    assert code == 2 and "--force" in err
+    code, _, err = run([*base, "--only", "plane d16, β = 0", "--force"], capsys)
+    assert code in (0, 1), err
+    assert sorted(p.name for p in (folder / "thumbs").iterdir()) == ["000_alchemy.png"]
+    assert (folder / "notes.txt").read_text() == "mine\n"  # not ours: never removed
+    report = (folder / "report.md").read_text()
+    assert "thumbs/001" not in report
+
+
+def test_compare_force_replaces_its_files_and_removes_the_stale_ones(
+    gl, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setenv("AOSTUDIO_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "cmp"
+    folder.mkdir()
+    earlier = ["sheet.png", "metrics.json", "error_retired.png"]  # the last one not rewritten
+    for name in earlier:
+        (folder / name).write_bytes(b"an earlier run's file")
+    manifest = {"tool": fileio.TOOL, "command": "compare", "files": earlier}
+    (folder / fileio.MANIFEST).write_text(json.dumps(manifest))
+    (folder / "error_mine.png").write_bytes(b"a file the tool did not list")
+    argv = ["compare", *TINY, "--rays", "4", "--calibration-rays", "2", "--repeat", "1"]
+    code, _, err = run([*argv, "--out", folder, "--force"], capsys)
+    assert code == 0, err
+    assert not (folder / "error_retired.png").exists()
+    assert (folder / "error_mine.png").read_bytes() == b"a file the tool did not list"
+    assert (folder / "metrics.json").read_bytes() != b"an earlier run's file"
+    manifest = json.loads((folder / fileio.MANIFEST).read_text())
+    assert "metrics.json" in manifest["files"] and "error_retired.png" not in manifest["files"]
+    assert "error_mine.png" not in manifest["files"]
+
+
+# --- 6: `aostudio` with no arguments ------------------------------------------------------------
+
+
+def test_no_arguments_never_overwrites_a_file_it_did_not_write(gl, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for var in ("DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(var, raising=False)
+    (tmp_path / "out").mkdir()
+    theirs = tmp_path / "out" / "sheet.png"
+    theirs.write_bytes(b"someone's picture")
+    code, stdout, err = run([], capsys)
+    assert code == 0, err
+    ours = tmp_path / "out" / "sheet-2.png"
+    assert theirs.read_bytes() == b"someone's picture"
+    assert "was not written by aostudio" in stdout and str(ours) in stdout
+    from app.views import written_by_us
+
+    assert written_by_us(ours) and not written_by_us(theirs)
+    assert cli.default_out(cli.DEFAULT_OUT.resolve(), say=lambda _t: None) == ours  # ours: reused
+
+
+# --- 7: tune --out checked before the search ----------------------------------------------------
+
+
+def test_tune_out_at_another_tools_file_or_a_folder_is_refused_before_the_search(tmp_path, capsys):
+    foreign = tmp_path / "theirs.json"
+    foreign.write_text('{"written": "by another tool"}\n')
+    for out, needle in ((foreign, "not written by Alchemy AO Studio"), (tmp_path, "is a folder")):
+        code, _, err = run(["tune", *TINY, "--budget-ms", "5", "--out", out], capsys)
+        assert code == 2
+        one_error_line(err, f"--out {out}", needle)
+        assert "search" not in err
+    assert foreign.read_text() == '{"written": "by another tool"}\n'
+
+
+def test_tune_out_in_a_read_only_folder_is_refused_before_the_search(read_only):
+    out = read_only / "tuned.json"
+    res = sub(["tune", *TINY, "--budget-ms", "5", "--out", out], nobody=True)
+    assert res.returncode == 2
+    one_error_line(res.stderr, f"--out {out}", "permission denied")
+
+
+# --- 8: scenes from 1e-6 m to 1e7 m across ------------------------------------------------------
+
+
+def test_a_1e7_m_and_a_1e_6_m_scene_render_with_the_defaults(gl, tmp_path, capsys):
+    ao = {}
+    for size_m in (17.37, 1e7, 1e-6):  # the gear stage's diagonal, then scaled to these
+        scene = scaled_gear_stage(size_m / 17.37, tmp_path / f"s{size_m:g}.glb")
+        out = tmp_path / f"s{size_m:g}.npy"
+        code, stdout, err = run(["render", scene, *SMALL, "--view", "raw", "--out", out], capsys)
+        assert code == 0, err
+        assert "(3 % of the" in stdout and "Warning" not in err
+        ao[size_m] = np.load(out)
+        assert np.isfinite(ao[size_m]).all()
+    for size_m in (1e7, 1e-6):  # the estimator is scale-free with the scene's defaults
+        assert np.abs(ao[size_m] - ao[17.37]).mean() < 1e-3
+
+
+def test_a_scene_too_large_for_r_names_it_its_size_and_the_set_r_to_use(tmp_path, capsys):
+    scene = scaled_gear_stage(1e10, tmp_path / "galaxy.glb")
+    code, _, err = run(["render", scene, *TINY, "--out", tmp_path / "a.png"], capsys)
+    assert code == 2
+    one_error_line(err, "galaxy:", "m across", "--set r=")
+
+
+def test_an_overflowing_node_matrix_is_one_line_without_numpy_warnings(tmp_path, capsys):
+    big = [1e308, 0, 0, 0, 0, 1e308, 0, 0, 0, 0, 1e308, 0, 0, 0, 0, 1]
+    scene = gltf_file(tmp_path, node={"matrix": big})
+    code, _, err = run(["render", scene, *TINY, "--out", tmp_path / "a.png"], capsys)
+    assert code == 2
+    one_error_line(err, str(scene), "node 'quad'", "float range")
+    assert "RuntimeWarning" not in err
+
+
+# --- 9: glTF structure errors, NaN geometry, scale 0 --------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "fault,needles",
+    [
+        ({"cut_bin": 10}, ["buffer 0 ('t.bin') has 62 bytes, fewer than its byteLength 72"]),
+        ({"view_extra": 100}, ["bufferView 0 (bytes 0..148) runs past the end of buffer 0"]),
+        ({"uri": "/etc/passwd"}, ["buffer 0 uri '/etc/passwd' points outside the scene's folder"]),
+        ({"uri": "../t.bin"}, ["buffer 0 uri '../t.bin' points outside the scene's folder"]),
+        ({"positions": np.full((4, 3), np.nan)}, ["no finite geometry", "'quad'", "NaN"]),
+        ({"node": {"scale": [0, 0, 0]}}, ["the scene has no size"]),
+        ({"node": {"translation": [float("nan"), 0, 0]}}, ["node 'quad'", "non-finite transform"]),
+    ],
+    ids=[
+        "truncated bin",
+        "view past buffer",
+        "absolute uri",
+        "parent uri",
+        "all NaN",
+        "scale 0",
+        "NaN transform",
+    ],
+)
+def test_broken_gltf_is_one_line_naming_what_is_wrong(tmp_path, capsys, fault, needles):
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    if fault.get("uri") == "../t.bin":
+        (tmp_path / "t.bin").write_bytes(b"\0" * 72)
+    scene = gltf_file(folder, **fault)
+    code, _, err = run(["render", scene, *TINY, "--out", tmp_path / "a.png"], capsys)
+    assert code == 2
+    line = one_error_line(err, f"{scene}: ", *needles)
+    for wrong in ("AssertionError", "FilePathResolver", "only Trimesh", "% of the"):
+        assert wrong not in line
+    assert not (tmp_path / "a.png").exists()
+
+
+# --- 10: gui --screenshot with a scene or preset that fails to load -------------------------------
+
+
+def test_gui_screenshot_with_a_broken_scene_or_preset_fails_instead_of_falling_back(
+    tmp_path, capsys
+):
+    garbage = tmp_path / "random.glb"
+    garbage.write_bytes(os.urandom(256))
+    trunc = tmp_path / "trunc.json"
+    trunc.write_bytes((ROOT / "presets" / "default.json").read_bytes()[:60])
+    shot = tmp_path / "shot.png"
+    for argv, needle in (
+        (["gui", garbage], f"{garbage}: not a binary glTF"),
+        (["gui", "--preset", trunc], f"{trunc}: not valid JSON"),
+    ):
+        code, _, err = run([*argv, *TINY, "--screenshot", shot], capsys)
+        assert code == 2
+        one_error_line(err, needle)
+        assert not shot.exists()
+
+
+# --- 11: preset backups and read-only presets ---------------------------------------------------
+
+
+def test_preset_export_keeps_numbered_backups_and_never_overwrites_a_foreign_bak(tmp_path, capsys):
+    out = tmp_path / "x.json"
+    theirs = tmp_path / "x.json.bak"
+    theirs.write_text("someone's backup\n")
+    for k in (1, 2, 3):
+        code, _, err = run(["preset", "export", "--set", f"k={k}", "--out", out], capsys)
+        assert code == 0, err
+    assert theirs.read_text() == "someone's backup\n"
+    assert [p.name for p in P.backups(out)] == ["x.json.1.bak", "x.json.2.bak"]
+    assert P.load(P.backups(out)[-1]).values["k"] == 2.0 and P.load(out).values["k"] == 3.0
+
+
+def test_preset_export_respects_a_read_only_file_unless_forced(tmp_path, capsys):
+    out = tmp_path / "x.json"
+    assert run(["preset", "export", "--out", out], capsys)[0] == 0
+    out.chmod(0o444)
+    before = sha(out)
+    code, _, err = run(["preset", "export", "--set", "k=2", "--out", out], capsys)
+    assert code == 2
+    one_error_line(err, str(out), "read-only", "--force")
+    assert sha(out) == before
+    assert run(["preset", "export", "--set", "k=2", "--out", out, "--force"], capsys)[0] == 0
+    assert P.load(out).values["k"] == 2.0
+
+
+# --- 12: SIGTERM and SIGKILL during a write -----------------------------------------------------
+
+SLOW_WRITER = """
+import sys, time
+from app.fileio import atomic_write
+from app.interrupts import Terminated, handlers
+
+def write(tmp):
+    with open(tmp, "wb") as f:
+        f.write(b"x" * 1_200_000)
+        f.flush()
+        print("writing", flush=True)
+        time.sleep(60)
+
+with handlers():
+    try:
+        atomic_write(sys.argv[1], write)
+    except Terminated:
+        sys.exit(143)
+"""
+
+
+def slow_writer(target: Path, tmp_path: Path) -> subprocess.Popen:
+    proc = subprocess.Popen(
+        [sys.executable, "-c", SLOW_WRITER, str(target)],
+        cwd=ROOT,
+        env=env(tmp_path),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout.readline() == "writing\n"
+    assert len(temporaries(target.parent)) == 1
+    return proc
+
+
+def test_sigterm_during_a_write_removes_the_temporary_file(tmp_path):
+    target = tmp_path / "a.png"
+    target.write_bytes(b"earlier")
+    proc = slow_writer(target, tmp_path)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 143
+    assert temporaries(tmp_path) == [] and target.read_bytes() == b"earlier"
+
+
+def test_sigterm_during_a_render_is_rc_143_one_line_and_untouched_outputs(gl, tmp_path):
+    out = tmp_path / "a.npy"
+    out.write_bytes(b"earlier")
+    argv = ["render", "--algo", "reference", "--rays", "100000", *SMALL, "--out", out]
+    proc = subprocess.Popen(
+        command(argv),
+        cwd=ROOT,
+        env=env(tmp_path),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(2.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and err == "aostudio: terminated\n"
+    assert out.read_bytes() == b"earlier" and temporaries(tmp_path) == []
+
+
+def test_a_killed_writers_temporary_file_is_removed_by_the_next_write(gl, tmp_path):
+    target = tmp_path / "a.png"
+    target.write_bytes(b"earlier")
+    proc = slow_writer(target, tmp_path)
+    proc.kill()
+    proc.wait(timeout=30)
+    (left,) = temporaries(tmp_path)  # SIGKILL: nothing could clean up
+    assert left.startswith(".a.png.") and (tmp_path / left).stat().st_size == 1_200_000
+    res = sub(["render", *TINY, "--out", target], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert temporaries(tmp_path) == [] and target.read_bytes()[:4] == b"\x89PNG"
+
+
+# --- 13: warnings show the message only ---------------------------------------------------------
+
+
+def test_a_scene_warning_is_one_line_without_our_source(tmp_path, capsys):
+    pos = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [np.nan, 0, 0]], np.float32)
+    idx = np.array([0, 1, 2, 0, 2, 3, 0, 1, 4], np.uint32)  # the last triangle has a NaN corner
+    scene = gltf_file(tmp_path, pos, idx)
+    code, _, err = run(
+        ["render", scene, *TINY, "--view", "raw", "--out", tmp_path / "a.npy"], capsys
+    )
+    assert code == 0, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("aostudio: warning: ") and "dropped 1 triangles" in lines[0]
+    assert ".py:" not in err and "load_scene" not in err
+
+
+# --- 14: preset diff of a 50 MB comment ---------------------------------------------------------
+
+
+def test_preset_diff_elides_a_50_mb_comment(tmp_path, capsys):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    doc = json.loads((ROOT / "presets" / "default.json").read_text())
+    a.write_text(json.dumps(doc))
+    doc["comment"] = "x" * 50_000_000
+    b.write_text(json.dumps(doc))
+    code, stdout, _ = run(["preset", "diff", a, b], capsys)
+    assert code == 0
+    assert len(stdout) < 2000 and max(len(line) for line in stdout.splitlines()) < 300
+    assert "50,000,000 characters" in stdout
+
+
+# --- 15: small ones -------------------------------------------------------------------------------
+
+
+def test_json_errors_say_at_line_once(tmp_path, capsys):
+    bad = tmp_path / "p.json"
+    bad.write_text('{\n"name": "unterminated\n}\n')
+    code, _, err = run(["preset", "validate", bad], capsys)
+    assert code == 1
+    assert "at at" not in err and "line 2" in err
+
+
+def test_falloff_without_algo_reference_is_refused(tmp_path, capsys):
+    code, _, err = run(["render", *TINY, "--falloff", "vo", "--out", tmp_path / "a.png"], capsys)
+    assert code == 2
+    one_error_line(err, "--falloff vo", "--algo reference")
