@@ -347,7 +347,11 @@ _DELETE = object()
     [
         ("ao.r", -1, r"^x\.json: ao\.r = -1: must be a number in \(0, 1e\+09\] \(m\)$"),
         ("ao.r", "0.5", r'ao\.r = "0\.5": must be a number in \(0, 1e\+09\] \(m\), not a string'),
-        ("ao.sigma", None, r"ao\.sigma = null: must be a number in \[0, 2.5e\+08\] \(m\), not null"),
+        (
+            "ao.sigma",
+            None,
+            r"ao\.sigma = null: must be a number in \[0, 2\.5e\+08\] \(m\), not null",
+        ),
         ("lod.lod", 1, r"lod\.lod = 1: must be true or false, not a number"),
         ("lod.s", 2.5, r"lod\.s = 2\.5: must be an integer in \[1, 96\]"),
         ("gbuffer.normals", "smooth", r"gbuffer\.normals = 'smooth': must be one of face"),
