@@ -8,6 +8,7 @@
 // samples are taken, n̂ (1, octahedral) and one z per tap (n); written: (A, z) (2) and the
 // samples taken (1). Every point is rebuilt from its pixel and z (lib/depth.glsl).
 #include "lib/depth.glsl"
+#include "lib/finite.glsl"
 #include "lib/frame.glsl"
 #include "lib/noise.glsl"
 #include "lib/normal.glsl"
@@ -16,6 +17,8 @@
 // SAMPLES: the paper's s, samples per pixel at full LOD (a one-letter macro would replace
 // every identifier S). MAX_BANDS: LOD bands B; samples per band SPB = ceil(s / B).
 // LOD: 1 = bands chosen per pixel from r′, 0 = every pixel takes s samples.
+// K_IS_ONE: 1 when k = 1 (the talk's default), set by app/passes/alchemy.py: pow(x, 1) is x,
+// and llvmpipe evaluates both sides of a uniform branch, so the variant leaves the pow out.
 // FETCH_ONLY: 1 = the IO floor (aostudio bench --floor): the same fetches at the same taps
 // and the same writes, with the estimator's arithmetic left out (the output is not AO).
 #ifndef SAMPLES
@@ -26,6 +29,9 @@
 #endif
 #ifndef LOD
 #define LOD 1
+#endif
+#ifndef K_IS_ONE
+#define K_IS_ONE 0
 #endif
 #ifndef FETCH_ONLY
 #define FETCH_ONLY 0
@@ -89,6 +95,8 @@ void main() {
 #else
     vec3 n_C = oct_decode(texelFetch(t_normal, px, 0).rg);
     vec3 C = position_from_z(gl_FragCoord.xy, z_C, u_ray);
+    float bias = z_C * u_beta;                                 // z_C·β = −β·d
+    float cut2 = u_radius_cutoff ? u_r * u_r : FINITE_MAX;     // H(r − ‖v‖), or none
     float sum = 0.0;
 #endif
     for (int i = 0; i < SAMPLES; ++i) {
@@ -105,17 +113,15 @@ void main() {
 #if FETCH_ONLY
         sum += z;
 #else
-        if (z == 0.0) {
-            continue;  // sky
-        }
-        vec3 v = position_from_z(q + 0.5, z, u_ray) - C;
-        sum += alchemy_term(v, n_C, z_C, u_beta, u_epsilon, u_radius_cutoff, u_r);
+        float term = alchemy_term(position_from_z(q + 0.5, z, u_ray) - C, n_C, bias, u_epsilon,
+                                  cut2);
+        sum += z != 0.0 ? term : 0.0;  // a sky tap adds nothing
 #endif
     }
 #if FETCH_ONLY
     o_ao.x = sum;
 #else
-    float A = mix(1.0, alchemy_resolve(sum, n, u_sigma, u_k), fade);
+    float A = mix(1.0, alchemy_resolve(sum, n, u_sigma, u_k, K_IS_ONE != 0), fade);
     o_ao.x = clamp(A, 0.0, 1.0);
 #endif
     o_spp = float(n);

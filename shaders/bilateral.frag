@@ -50,16 +50,20 @@ void main() {
         o_ao = az0;
         return;
     }
+    // Taps move along the axis only: Q = px + t·dq, on the frame where p + t·h is in
+    // [0, length) along it.
+    ivec2 dq = u_axis * u_step;
+    int p_axis = px.x * u_axis.x + px.y * u_axis.y;
+    int length_axis = u_size_px.x * u_axis.x + u_size_px.y * u_axis.y;
 #if FETCH_ONLY
     float sum = dot(texelFetch(t_normal, px, 0).rg, vec2(1.0));
     for (int t = -FILTER_RADIUS; t <= FILTER_RADIUS; ++t) {
-        ivec2 Q = px + u_axis * (t * u_step);
-        if (t == 0 || off_frame(Q, u_size_px)) {
+        if (t == 0 || off_line(p_axis + t * u_step, length_axis)) {
             continue;
         }
-        vec2 az = texelFetch(t_ao, Q, 0).rg;
+        vec2 az = texelFetch(t_ao, px + t * dq, 0).rg;
 #if FILTER_NORMALS
-        az += texelFetch(t_normal, Q, 0).rg;
+        az += texelFetch(t_normal, px + t * dq, 0).rg;
 #endif
         sum += az.x + az.y;
     }
@@ -72,29 +76,22 @@ void main() {
     float k = u_edge_sharpness * 100.0 / max(-z_C, 1e-30);
     vec3 ray_C = vec3(u_ray.xy * gl_FragCoord.xy + u_ray.zw, 1.0);  // P(S, z) = z·ray_C
     float a = k * dot(n_C, ray_C);
-    float b = k * dot(n_C.xy, u_ray.xy * vec2(u_axis * u_step));
+    float b = k * dot(n_C.xy, u_ray.xy * vec2(dq));
     float c = z_C * a;  // 100·E·n̂_C·C/d_C
     float sum = u_gauss[0] * az0.x;
     float wsum = u_gauss[0];
     for (int t = -FILTER_RADIUS; t <= FILTER_RADIUS; ++t) {
-        if (t == 0) {
+        if (t == 0 || off_line(p_axis + t * u_step, length_axis)) {
             continue;
         }
-        ivec2 Q = px + u_axis * (t * u_step);
-        if (off_frame(Q, u_size_px)) {
-            continue;
-        }
-        vec2 az = texelFetch(t_ao, Q, 0).rg;
-        // Sky (z = 0), NaN and +Inf fail z < 0; a tap at −Inf gets w_d = −Inf or NaN below.
-        if (!(az.y < 0.0)) {
-            continue;
-        }
+        vec2 az = texelFetch(t_ao, px + t * dq, 0).rg;
         // Weights as "x > 0 ? x : 0", not max(0, x): GLSL leaves max() of a NaN undefined,
-        // and a NaN normal (or E = 0 times an infinite distance) must give weight 0.
+        // and a NaN normal (or E = 0 times an infinite distance) must give weight 0. Sky
+        // (z = 0), NaN and +Inf fail z < 0; a tap at −Inf gets w_d = −Inf or NaN.
         float w_d = 1.0 - abs(az.y * (a + float(t) * b) - c);
-        float w = w_d > 0.0 ? u_gauss[abs(t)] * w_d : 0.0;
+        float w = (az.y < 0.0 && w_d > 0.0) ? u_gauss[abs(t)] * w_d : 0.0;
 #if FILTER_NORMALS
-        vec3 n_t = oct_decode(texelFetch(t_normal, Q, 0).rg);
+        vec3 n_t = oct_decode(texelFetch(t_normal, px + t * dq, 0).rg);
         float w_n = 1.0 - u_edge_sharpness * (1.0 - dot(n_t, n_C));
         w = w_n > 0.0 ? w * w_n : 0.0;
 #endif

@@ -119,17 +119,20 @@ def test_lod_view_shows_the_python_palette(ctx, programs):
 
 # --- guards, noise and libraries: each in one lib file ---------------------------------------
 
-# A pattern that only its home file may contain: the frame test, the finiteness test and its
-# sentinel, the per-pixel rotation hash.
+# A pattern that only its home file may contain: the frame test (signed or unsigned), the
+# finiteness test and its sentinel, the per-pixel rotation hash.
 ONE_HOME = [
     (r"lessThan\(\s*\w+\s*,\s*ivec2\(0\)\s*\)", "lib/frame.glsl"),
+    (r"\buvec2\(\s*\w+\s*\)\s*,\s*uvec2\(|\buint\([^()]*\)\s*>=\s*uint\(", "lib/frame.glsl"),
     (r"\b3(\.0*)?e\+?38\b", "lib/finite.glsl"),
     (r"\bisnan\(|\bisinf\(", "lib/finite.glsl"),
     (r"\(3 \* \w+\.x\) \^", "lib/noise.glsl"),
 ]
 
 
-@pytest.mark.parametrize("pattern,home", ONE_HOME, ids=[h for _, h in ONE_HOME])
+@pytest.mark.parametrize(
+    "pattern,home", ONE_HOME, ids=[f"{h}-{i}" for i, (_, h) in enumerate(ONE_HOME)]
+)
 def test_each_guard_has_one_home(pattern, home):
     holders = [s for s in SHADERS if re.search(pattern, text(s))]
     assert set(holders) <= {home}, f"{pattern!r} belongs in {home}, found in {holders}"

@@ -9,7 +9,14 @@ from app.passes.targets import AOPass
 
 
 def defines(params) -> dict:
-    return {"SAMPLES": params["s"], "MAX_BANDS": params["max_bands"], "LOD": int(params["lod"])}
+    """The table's defines, and K_IS_ONE: alchemy.frag's variant without the pow when k = 1
+    (llvmpipe runs both sides of a uniform branch; the value of A is the same)."""
+    return {
+        "SAMPLES": params["s"],
+        "MAX_BANDS": params["max_bands"],
+        "LOD": int(params["lod"]),
+        "K_IS_ONE": int(float(params["k"]) == 1.0),
+    }
 
 
 def uniforms(

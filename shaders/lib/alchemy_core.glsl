@@ -27,26 +27,24 @@ vec2 alchemy_tap_offset(int i, float r_step, vec2 dir) {
     return max(0.75, (float(i) + 0.5) * r_step) * dir;
 }
 
-// One term of the sum. Returns 0 (never NaN) for coincident points: the numerator is
-// positive only when v·n̂ > β·d ≥ 0, which needs v ≠ 0.
-float alchemy_term(vec3 v, vec3 n_C, float z_C, float beta, float epsilon,
-                   bool radius_cutoff, float r) {
+// One term of the sum, with the bias term z_C·β and H(r − ‖v‖) as arguments: bias = z_C·β,
+// cut2 = r² with the radius cutoff, else a bound no finite v·v reaches (FINITE_MAX). Returns 0
+// (never NaN) for coincident points, for a NaN v and past the cutoff: the numerator is
+// positive only when v·n̂ > β·d ≥ 0, which needs v ≠ 0. Written as one select, not early
+// returns: a SIMD rasteriser (llvmpipe) runs every branch of its lanes anyway.
+float alchemy_term(vec3 v, vec3 n_C, float bias, float epsilon, float cut2) {
     float vv = dot(v, v);
-    float num = dot(v, n_C) + z_C * beta;
-    if (!(num > 0.0)) {
-        return 0.0;
-    }
-    if (radius_cutoff && !(vv < r * r)) {
-        return 0.0;
-    }
-    return num / (vv + epsilon);
+    float num = dot(v, n_C) + bias;
+    float term = num / (vv + epsilon);
+    return (num > 0.0 && vv < cut2) ? term : 0.0;
 }
 
-// A from the sum of n terms; finite and in [0, 1] for any finite or infinite sum.
-float alchemy_resolve(float sum, int n, float sigma, float k) {
+// A from the sum of n terms; finite and in [0, 1] for any finite or infinite sum. With
+// k_is_one the contrast exponent is 1 and the pow (a log and an exp) is skipped.
+float alchemy_resolve(float sum, int n, float sigma, float k, bool k_is_one) {
     float x = 1.0 - (2.0 * sigma / float(n)) * sum;
     if (!(x > 0.0)) {
         return 0.0;  // also catches NaN from 0·inf
     }
-    return min(pow(min(x, 1.0), k), 1.0);
+    return k_is_one ? min(x, 1.0) : min(pow(min(x, 1.0), k), 1.0);
 }
