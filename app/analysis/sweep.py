@@ -21,17 +21,30 @@ For every algorithm and every combination of the grid's values that applies to i
   q3 − q1, the interquartile range; ``time_samples_ms`` the per-frame totals as timed.
   The G-buffer is shared by every algorithm and every setting, so it is reported apart
   (``gbuffer_ms``, its median), not in the cost.
-- **error** of the filtered AO against the ray-traced truth of the falloff the method implies
-  (each registry entry's ``truth``, app/algorithms.py, as in the ``compare`` command): RMSE,
+- **error** of the filtered AO against the truth of the falloff the method implies (each
+  registry entry's ``truth``, app/algorithms.py, as in the ``compare`` command): RMSE,
   SSIM, mean signed error (negative = too dark), MAE, PSNR over the scene pixels, *as
   shipped*; and *calibrated*: after one gain γ (:func:`app.analysis.metrics.fit_gain`) fitted
   on a second view, the camera orbited by :data:`CALIBRATION_ORBIT_DEG` about its target, and
   applied to the main view (for Alchemy γ·σ is then the calibrated strength).
 
+Which truth (``truth``, :data:`TRUTHS`): ``"world"`` (the default), the world-space reference
+(:func:`app.analysis.reference.reference_for`: rays against the scene's triangles), or
+``"screen"``, the depth-buffer truth (:func:`app.analysis.screen_truth.screen_truth_for`: the
+same rays marched against the G-buffer as a height field of thickness T, by default
+T = r, ``thickness`` to set it). The world truth scores the picture a method should give; the
+depth-buffer truth what it could give from what the screen holds, so the screen-space part of
+the error (occluders hidden or off screen) is not counted. The estimator's own bias at
+convergence is in both, and no setting removes it (app/analysis/errors.py); the noise and the
+filter that the settings trade are the same against either, so the two fronts differ mostly
+by their floor, not by how much s or R buys (docs/speed-accuracy.md). Every view is scored
+against the same kind, the calibration view included.
+
 The truth is traced once per view from the *base* settings' G-buffer, at the base r (a grid
 over r asks "how close does a smaller, cheaper r get to the look of this r?"), and cached on
-disk by :func:`app.analysis.reference.compute` (scene hash, camera, G-buffer, r, rays, seed),
-so a second sweep of the same scene and camera reuses it.
+disk (:func:`app.analysis.reference.compute`: scene hash, camera, G-buffer, r, rays, seed;
+the depth-buffer truth beside it, keyed by T as well), so a second sweep of the same scene and
+camera reuses it.
 
 Grid names come from the parameter table (:mod:`app.params`); each applies to the algorithm
 whose stage consumes it (``s``, ``max_bands``, ``r``, ``sigma`` … to Alchemy, ``vo_*`` to VO,
@@ -52,7 +65,10 @@ worse in both, better in one.
 
 Outputs (:func:`write_outputs`): ``points.csv``, ``points.json``, ``pareto.png``
 (:func:`app.analysis.plot.plot_pareto`, drawn with Pillow, the spreads as horizontal error
-bars) and the front as a text table (:func:`front_table`).
+bars, the truth named in its title) and the front as a text table (:func:`front_table`). The
+truth is recorded in ``points.json`` (``"truth"``: world | screen, ``"thickness"``: T in m or
+null; the falloff each method is scored against under ``"falloffs"``) and in the last two
+columns of ``points.csv`` (``truth``, ``thickness``).
 """
 
 from __future__ import annotations
@@ -71,7 +87,7 @@ import numpy as np
 from tqdm import tqdm
 
 from app.algorithms import ALGOS, REGISTRY, owner_of
-from app.analysis import metrics, reference
+from app.analysis import metrics, reference, screen_truth
 from app.analysis.bench import time_passes
 from app.analysis.plot import plot_pareto
 from app.camera import Camera
@@ -81,6 +97,8 @@ from app.pipeline import Pipeline
 
 CALIBRATION_ORBIT_DEG = 25.0
 METRICS = ("rmse", "calibrated_rmse")
+TRUTHS = ("world", "screen")  # the world-space reference, the depth-buffer truth (module doc)
+TRUTH_TITLES = {"world": "world truth", "screen": "depth-buffer truth"}
 ROUNDS = 5  # interleaved timing rounds per point (module doc)
 # Short names for the plot's labels of front points.
 SHORT = {
@@ -142,13 +160,44 @@ def combinations(grid: Mapping[str, Sequence[Any]], algo: str) -> list[dict[str,
 @dataclass
 class View:
     """One camera with the truth of every falloff the algorithms need (``truth[falloff]``:
-    (h, w) float32 A) over ``mask``; ``refs`` the reference results (``from_cache`` etc.)."""
+    (h, w) float32 A) over ``mask``; ``refs`` the reference results (``from_cache`` etc.);
+    ``kind`` which truth (:data:`TRUTHS`), ``thickness`` its T (m) for the screen's."""
 
     name: str
     camera: Camera
     truth: dict[str, np.ndarray]
     mask: np.ndarray
     refs: dict[str, reference.ReferenceResult]
+    kind: str = "world"
+    thickness: float | None = None
+
+
+def check_truth(truth: str, thickness: float | None = None) -> None:
+    """A ValueError unless ``truth`` is one of :data:`TRUTHS` and ``thickness`` (the screen
+    truth's only) is None or a length > 0."""
+    if truth not in TRUTHS:
+        raise ValueError(f"truth {truth!r}: must be one of {', '.join(TRUTHS)}")
+    if thickness is None:
+        return
+    if truth != "screen":
+        raise ValueError(f"thickness {thickness:g}: only the screen (depth-buffer) truth has one")
+    if not (math.isfinite(thickness) and thickness > 0):
+        raise ValueError(f"thickness {thickness}: must be a length > 0 (m)")
+
+
+def truth_thickness(truth: str, r: float, thickness: float | None = None) -> float | None:
+    """The T the depth-buffer truth is marched with (``thickness``, else the default for r);
+    None for the world truth."""
+    if truth != "screen":
+        return None
+    return screen_truth.default_thickness(r) if thickness is None else float(thickness)
+
+
+def truth_label(truth: str, thickness: float | None = None) -> str:
+    """The truth named for titles and messages: world truth, depth-buffer truth (T = …)."""
+    if truth == "screen" and thickness is not None:
+        return f"{TRUTH_TITLES[truth]} (T = {thickness:.3g} m)"
+    return TRUTH_TITLES[truth]
 
 
 def orbit(camera: Camera, degrees: float) -> Camera:
@@ -160,23 +209,42 @@ def orbit(camera: Camera, degrees: float) -> Camera:
 
 
 def make_view(
-    pipe: Pipeline, name: str, camera: Camera, algos: Sequence[str], rays: int, progress=None
+    pipe: Pipeline,
+    name: str,
+    camera: Camera,
+    algos: Sequence[str],
+    rays: int,
+    progress=None,
+    *,
+    truth: str = "world",
+    thickness: float | None = None,
 ) -> View:
     """Render ``camera`` with the pipeline's current (base) settings and trace (or load) the
-    truth for ``algos`` at the base r."""
+    ``truth`` (:data:`TRUTHS`) for ``algos`` at the base r: the world reference, or the
+    depth-buffer truth of thickness ``thickness`` (default T for the base r)."""
+    check_truth(truth, thickness)
     pipe.render(camera, algos=tuple(algos))
+    T = truth_thickness(truth, pipe.params["r"], thickness)
     refs: dict[str, reference.ReferenceResult] = {}
-    truth: dict[str, np.ndarray] = {}
+    maps: dict[str, np.ndarray] = {}
     for a in algos:
         falloff = REGISTRY[a].truth
         trace = reference.traced_as(falloff)
         if trace not in refs:
-            refs[trace] = reference.reference_for(pipe, falloff=trace, rays=rays, progress=progress)
-        truth[falloff] = refs[trace].get(falloff)[0]
+            if truth == "screen":
+                # Looked up on the module when called, so a test can stand a known truth in.
+                refs[trace] = screen_truth.screen_truth_for(
+                    pipe, falloff=trace, rays=rays, thickness=T, progress=progress
+                )
+            else:
+                refs[trace] = reference.reference_for(
+                    pipe, falloff=trace, rays=rays, progress=progress
+                )
+        maps[falloff] = refs[trace].get(falloff)[0]
     mask = next(iter(refs.values())).mask
     if not mask.any():
         raise ValueError(f"view {name!r}: the camera sees no geometry; choose another camera")
-    return View(name, camera, truth, mask, refs)
+    return View(name, camera, maps, mask, refs, truth, T)
 
 
 # -- one point ----------------------------------------------------------------------------------
@@ -489,14 +557,18 @@ def run_sweep(
     warmup: int = 1,
     rounds: int = ROUNDS,
     metric: str = "rmse",
+    truth: str = "world",
+    thickness: float | None = None,
     programs=None,
     progress: bool | None = None,
     timer: Callable[[str, Params], float] | None = None,
     say: Callable[[str], Any] = print,
 ) -> SweepResult:
     """Every point of the grid for every algorithm (module doc): all scored first, then timed
-    in ``rounds`` interleaved rounds of ``repeat`` frames per point. ``timer(algo, params)
+    in ``rounds`` interleaved rounds of ``repeat`` frames per point, scored against ``truth``
+    (world | screen; ``thickness``: the screen truth's T, default r). ``timer(algo, params)
     -> ms`` replaces the measured cost of one frame (a cost model for tests)."""
+    check_truth(truth, thickness)
     if repeat < 1 or rounds < 1:
         raise ValueError(f"repeat = {repeat}, rounds = {rounds}: each must be >= 1")
     if metric not in METRICS:
@@ -525,8 +597,13 @@ def run_sweep(
     pipe = Pipeline(ctx, scene, size, base, programs=programs)
     try:
         ref_progress = None if progress is None else bool(progress)
-        say(f"truth: {rays} rays/pixel at r = {base.r:.4g} m ({size[0]}x{size[1]})")
-        views = [make_view(pipe, "main", camera, algos, rays, ref_progress)]
+        T = truth_thickness(truth, base.r, thickness)
+        say(
+            f"truth: {truth_label(truth, T)}, {rays} rays/pixel at r = {base.r:.4g} m "
+            f"({size[0]}x{size[1]})"
+        )
+        how = {"truth": truth, "thickness": T}
+        views = [make_view(pipe, "main", camera, algos, rays, ref_progress, **how)]
         if calibrate:
             views.append(
                 make_view(
@@ -536,6 +613,7 @@ def run_sweep(
                     algos,
                     calibration_rays,
                     ref_progress,
+                    **how,
                 )
             )
         for v in views:
@@ -613,12 +691,16 @@ def run_sweep(
                         "from_cache": r.from_cache,
                         "seconds": r.seconds,
                         "path": None if r.path is None else str(r.path),
+                        **({"thickness": T} if truth == "screen" else {}),
                     }
                     for name, r in v.refs.items()
                 }
                 for v in views
             },
-            "truth": {a: REGISTRY[a].truth for a in ALGOS},
+            # Which truth every point is scored against, and its T (m; the screen's only).
+            "truth": truth,
+            "thickness": T,
+            "falloffs": {a: REGISTRY[a].truth for a in ALGOS},
             "calibration": (
                 f"gain fitted on the camera orbited {CALIBRATION_ORBIT_DEG:g}° about its target "
                 f"({calibration_rays} rays/pixel), applied to the main view"
@@ -660,12 +742,16 @@ CSV_FIELDS = (
     "time_q3_ms",
     "time_iqr_ms",
     "time_frames",
+    # Added with --truth: the truth every row is scored against and its T (m, screen only).
+    "truth",
+    "thickness",
 )
 
 
 def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
     dims = list(result.meta["grid"])
     pass_cols = sorted({k.split(".", 1)[-1] for p in result.points for k in p.passes})
+    thickness = result.meta.get("thickness")
     fields = list(CSV_FIELDS[:2]) + dims + list(CSV_FIELDS[2:6])
     fields += [f"{c}_ms" for c in pass_cols] + list(CSV_FIELDS[6:])
     rows = []
@@ -693,6 +779,8 @@ def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
             "time_q3_ms": f"{p.time_q3_ms:.4g}",
             "time_iqr_ms": f"{p.time_q3_ms - p.time_q1_ms:.4g}",
             "time_frames": len(p.time_samples_ms),
+            "truth": result.meta.get("truth", "world"),
+            "thickness": "" if thickness is None else f"{thickness:.4g}",
         }
         for c in pass_cols:
             key = next((k for k in p.passes if k.split(".", 1)[-1] == c), None)
@@ -727,11 +815,13 @@ def write_outputs(result: SweepResult, out_dir: Path, title: str | None = None) 
     }
     atomic_write_text(paths["json"], json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
     m = result.meta
+    against = truth_label(m.get("truth", "world"), m.get("thickness"))
     plot_pareto(
         result.points,
         paths["png"],
         metric=result.metric,
-        title=title or f"{m['scene']} · {m['size'][0]}×{m['size'][1]} · {m['renderer']}",
+        title=title
+        or f"{m['scene']} · {m['size'][0]}×{m['size'][1]} · {m['renderer']} · vs the {against}",
     )
     return paths
 

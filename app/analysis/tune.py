@@ -12,9 +12,12 @@ half-resolution copy and the upsample), G-buffer excluded, on the first view, wi
 neighbours (the ``warmup`` frames), then times them together with the current best in
 ``rounds`` interleaved rounds (5) of ``repeat`` frames (1), each round timing every one of
 them once, so that slow drift of the machine lands on all of them alike. The error is the
-RMSE of the filtered AO against the ray-traced truth of the method's own falloff (its
-registry entry's ``truth``), pooled over every scene pixel of every view:
-sqrt(Σ (A − T)² / Σ N). The truth is traced once per view at the base r and cached on disk.
+RMSE of the filtered AO against the truth of the method's own falloff (its registry entry's
+``truth``), pooled over every scene pixel of every view: sqrt(Σ (A − T)² / Σ N). The truth
+is traced once per view at the base r and cached on disk: by default (``truth="world"``) the
+world-space reference, with ``truth="screen"`` the depth-buffer truth of thickness T (default
+r; :mod:`app.analysis.screen_truth`), which leaves out what the screen cannot know
+(app/analysis/sweep.py).
 
 **Costs compared by their spreads.** As on the sweep's front, two costs differ only where
 their interquartile ranges [q1, q3] do not overlap; among settings of overlapping cost the
@@ -67,12 +70,15 @@ from app.analysis import metrics
 from app.analysis.sweep import (
     ROUNDS,
     View,
+    check_truth,
     cost_of,
     interleaved,
     make_view,
     orbit,
     pareto_front,
     timed_frames,
+    truth_label,
+    truth_thickness,
 )
 from app.camera import Camera
 from app.params import ALIASES, BY_NAME, ParamError, Params
@@ -182,7 +188,9 @@ class Evaluator:
     :meth:`evaluate_many` scores new settings, then times them (and any ``retime``) together
     in ``rounds`` interleaved rounds of ``repeat`` frames on view 0 (module doc); calling the
     evaluator with one setting is a batch of one. ``timer(params) -> ms`` replaces the
-    measured cost of one frame (a cost model for tests); by default the cost is timed."""
+    measured cost of one frame (a cost model for tests); by default the cost is timed.
+    ``truth``: world | screen, the truth each view is scored against (``thickness``: the
+    screen truth's T, default r)."""
 
     def __init__(
         self,
@@ -197,12 +205,17 @@ class Evaluator:
         repeat: int = 1,
         warmup: int = 1,
         rounds: int = ROUNDS,
+        truth: str = "world",
+        thickness: float | None = None,
         programs=None,
         timer: Callable[[Params], float] | None = None,
         progress: bool | None = None,
         on_eval: Callable[[Evaluation], Any] | None = None,
     ):
         get_algorithm(algo)  # a ValueError naming the valid ones
+        check_truth(truth, thickness)
+        self.truth = truth
+        self.thickness = truth_thickness(truth, base.r, thickness)
         if repeat < 1 or rounds < 1:
             raise ValueError(f"repeat = {repeat}, rounds = {rounds}: each must be >= 1")
         self.algo, self.base, self.size = algo, base, tuple(size)
@@ -213,7 +226,18 @@ class Evaluator:
         self.views: list[View] = []
         try:
             for i, (pipe, cam) in enumerate(zip(self.pipes, self.cameras, strict=True)):
-                self.views.append(make_view(pipe, f"view {i}", cam, (algo,), rays, progress))
+                self.views.append(
+                    make_view(
+                        pipe,
+                        f"view {i}",
+                        cam,
+                        (algo,),
+                        rays,
+                        progress,
+                        truth=truth,
+                        thickness=self.thickness,
+                    )
+                )
         except BaseException:
             self.release()
             raise
@@ -642,12 +666,16 @@ def tune(
     rounds: int = ROUNDS,
     max_evals: int = 60,
     refine_k: bool = True,
+    truth: str = "world",
+    thickness: float | None = None,
     programs=None,
     timer: Callable[[Params], float] | None = None,
     progress: bool | None = None,
     say: Callable[[str], Any] = print,
 ) -> TuneResult:
-    """Search (module doc); exactly one of ``budget_ms`` and ``target_error``."""
+    """Search (module doc); exactly one of ``budget_ms`` and ``target_error``; every view
+    scored against ``truth`` (world | screen; ``thickness``: the screen truth's T)."""
+    check_truth(truth, thickness)
     if (budget_ms is None) == (target_error is None):
         raise ValueError("tune: give exactly one of budget_ms and target_error")
     mode, limit = ("budget", budget_ms) if budget_ms is not None else ("target", target_error)
@@ -656,7 +684,11 @@ def tune(
     lattice = lattice_for(algo, space, base)
     start = {d: base[d] if d in base else lattice[d][0] for d in lattice}
     cams = tune_cameras(scene, camera, views)
-    say(f"tune {algo}: {len(cams)} views, truth at {rays} rays/pixel, r = {base.r:.4g} m")
+    T = truth_thickness(truth, base.r, thickness)
+    say(
+        f"tune {algo}: {len(cams)} views, {truth_label(truth, T)} at {rays} rays/pixel, "
+        f"r = {base.r:.4g} m"
+    )
     count = [0]
 
     def tick(ev: Evaluation) -> None:
@@ -681,6 +713,8 @@ def tune(
         repeat=repeat,
         warmup=warmup,
         rounds=rounds,
+        truth=truth,
+        thickness=T,
         programs=programs,
         timer=timer,
         progress=progress,
@@ -753,8 +787,11 @@ def tune(
             "cost_rule": "costs differ only where the [q1, q3] intervals do not overlap; among "
             "settings of overlapping cost the more accurate counts as the cheaper (sweep front)",
             "finalists": len(last),
-            "error": f"RMSE of filtered A vs the ray-traced truth ({REGISTRY[algo].truth} "
-            "falloff), pooled over the views",
+            "error": f"RMSE of filtered A vs the {truth_label(truth, T)} "
+            f"({REGISTRY[algo].truth} falloff), pooled over the views",
+            # Which truth the errors are against, and its T (m; the screen's only).
+            "truth": truth,
+            "thickness": T,
             "rays": rays,
             "evaluations": len(evaluator.cache),
             "renders": evaluator.renders,
@@ -790,7 +827,8 @@ def summary(result: TuneResult) -> str:
     lines = [
         f"{result.algo} on {result.meta['scene']} {result.meta['size'][0]}x"
         f"{result.meta['size'][1]} ({result.meta['renderer']}): {result.limit:g} {unit}, "
-        f"{result.meta['evaluations']} settings measured over {len(result.views)} views",
+        f"{result.meta['evaluations']} settings measured over {len(result.views)} views, "
+        f"vs the {truth_label(result.meta.get('truth', 'world'), result.meta.get('thickness'))}",
         f"{'tone':22s} {'time ms':>8s} {'IQR (q1-q3)':>13s} {'RMSE':>7s} {'met':>4s}  settings",
     ]
     for ans in (result.shipped, result.fitted):
