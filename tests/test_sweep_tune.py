@@ -2,7 +2,8 @@
 non-dominated (costs compared by their spreads), timing interleaved over rounds gives the
 same front whichever order the grid lists its values in while a machine drifts, tune
 honours its budget and its target on the gear stage and takes the more accurate of settings
-of overlapping cost, and the cached reference is reused by a second run."""
+of overlapping cost, the cached reference is reused by a second run, and with --truth screen
+both score every view against the depth-buffer truth and say so."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from app import DEFAULT_SCENE, presets
-from app.analysis import plot, reference, sweep, tune
+from app.analysis import metrics, plot, reference, screen_truth, sweep, tune
 from app.analysis.metrics import rmse
 from app.cli import main
 from app.params import ParamError, Params, scene_defaults
@@ -328,9 +329,20 @@ def test_sweep_writes_points_plot_and_front_and_reuses_the_reference(
         "time_iqr_ms",
         "time_frames",
     } <= set(rows[0])
-    # The older columns keep their places; the spread's new ones come after them.
-    assert list(rows[0])[-4:] == ["time_q1_ms", "time_q3_ms", "time_iqr_ms", "time_frames"]
+    # The older columns keep their places; the spread's new ones come after them, then the
+    # truth's (world by default: no thickness).
+    assert list(rows[0])[-6:] == [
+        "time_q1_ms",
+        "time_q3_ms",
+        "time_iqr_ms",
+        "time_frames",
+        "truth",
+        "thickness",
+    ]
+    assert {(r["truth"], r["thickness"]) for r in rows} == {("world", "")}
     doc = json.loads((out / "points.json").read_text())
+    assert doc["truth"] == "world" and doc["thickness"] is None
+    assert doc["falloffs"]["alchemy"] == "alchemy"
     assert doc["size"] == [160, 90] and doc["renderer"] and doc["repeat"] == 1
     assert doc["rounds"] == 2 and "interleaved" in doc["timing_order"]
     assert not any(r["from_cache"] for v in doc["reference"].values() for r in v.values())
@@ -583,3 +595,204 @@ def test_tune_command_writes_presets_from_a_platform_start(tmp_path, capsys):
         assert 0 < lo <= q1 <= t <= q3 <= hi and e["time_iqr_ms"] == pytest.approx(q3 - q1)
         assert len(e["time_samples_ms"]) == 2
     assert report["fitted"]["error"] <= report["shipped"]["error"]
+
+
+# -- --truth world|screen ---------------------------------------------------------------------
+@pytest.fixture
+def known_truth(monkeypatch):
+    """A known depth-buffer truth stood in for screen_truth_for: A a ramp from 0.3 (left) to 1
+    (right) over the G-buffer's scene pixels, every falloff alike; the world reference may not
+    be asked for. Returns the calls' (falloff, rays, thickness)."""
+    calls = []
+
+    def fake(pipe, r=None, falloff="ao", rays=256, *, thickness=None, **kw):
+        mask, A = ramp_truth(pipe)
+        calls.append((falloff, rays, thickness))
+        se = np.zeros_like(A)
+        return screen_truth.ScreenTruthResult(
+            A,
+            se,
+            mask,
+            falloff,
+            pipe.params["r"],
+            0.0,
+            rays,
+            0.0,
+            False,
+            None,
+            {f: (A, se) for f in reference.FALLOFFS},
+            thickness=thickness,
+        )
+
+    def no_world(*a, **kw):
+        raise AssertionError("--truth screen asked for the world reference")
+
+    monkeypatch.setattr(screen_truth, "screen_truth_for", fake)
+    monkeypatch.setattr(reference, "reference_for", no_world)
+    return calls
+
+
+def ramp_truth(pipe):
+    position, _ = pipe.read_gbuffer(crop=True)
+    mask = position[..., 3] != 0
+    h, w = mask.shape
+    return mask, np.tile(np.linspace(0.3, 1.0, w, dtype=np.float32), (h, 1))
+
+
+def render_filtered(scene, params, cameras):
+    """(filtered AO, the ramp truth's mask and A) of Alchemy at ``params`` for each camera,
+    in a context of its own (the CLI has made and released one on this thread)."""
+    from app.gl.context import create_context
+    from app.pipeline import Pipeline
+
+    ctx = create_context()
+    try:
+        pipe = Pipeline(ctx, scene, SIZE, params)
+        out = []
+        for cam in cameras:
+            pipe.render(cam, algos=("alchemy",))
+            out.append((pipe.read_ao("filtered", algo="alchemy"), *ramp_truth(pipe)))
+        pipe.release()
+    finally:
+        ctx.release()
+    return out
+
+
+def test_sweep_truth_screen_scores_every_view_against_the_depth_buffer_truth(
+    tmp_path, known_truth, gear
+):
+    out = tmp_path / "screen"
+    args = ["sweep", "--size", "160x90", "--algo", "alchemy", "--grid", "s=4,8"]
+    args += ["--rays", "8", "--calibration-rays", "4", "--rounds", "1", "--truth", "screen"]
+    assert main([*args, "--thickness", "0.3", "--out", str(out)]) == 0
+    # The main view and the calibration view, each against the depth-buffer truth of T.
+    assert known_truth == [("alchemy", 8, 0.3), ("alchemy", 4, 0.3)]
+    doc = json.loads((out / "points.json").read_text())
+    assert doc["truth"] == "screen" and doc["thickness"] == 0.3
+    assert all(r["thickness"] == 0.3 for v in doc["reference"].values() for r in v.values())
+    rows = list(csv.DictReader(open(out / "points.csv", encoding="utf-8")))
+    assert list(rows[0])[-2:] == ["truth", "thickness"]
+    assert {(r["truth"], r["thickness"]) for r in rows} == {("screen", "0.3")}
+    # Each point's errors, shipped and calibrated, are those against the known truth.
+    cams = [gear.cameras[0], sweep.orbit(gear.cameras[0], sweep.CALIBRATION_ORBIT_DEG)]
+    for p in doc["points"]:
+        params = Params(scene_defaults(gear.diagonal)).replace(**p["settings"])
+        (est, mask, A), (cal, cal_mask, cal_A) = render_filtered(gear, params, cams)
+        assert p["shipped"]["rmse"] == pytest.approx(rmse(est, A, mask), abs=1e-6)
+        gain = metrics.fit_gain(cal, cal_A, cal_mask)
+        want = metrics.evaluate(est, A, mask, gain=gain, with_flip=False).rmse
+        assert p["gain"] == pytest.approx(gain, rel=1e-6)
+        assert p["calibrated"]["rmse"] == pytest.approx(want, abs=1e-6)
+
+
+def test_sweep_truth_screen_marches_the_depth_buffer_and_reuses_its_cache(
+    tmp_path, trace_calls, gear
+):
+    args = ["sweep", "--size", "160x90", "--algo", "alchemy", "--grid", "s=4,8"]
+    args += ["--rays", "4", "--no-calibration", "--rounds", "1"]
+    assert main([*args, "--truth", "screen", "--out", str(tmp_path / "screen")]) == 0
+    assert trace_calls, "the depth-buffer truth is marched"
+    doc = json.loads((tmp_path / "screen" / "points.json").read_text())
+    r = scene_defaults(gear.diagonal)["r"]
+    assert doc["truth"] == "screen" and doc["thickness"] == pytest.approx(r)  # T = r
+    (ref,) = doc["reference"]["main"].values()
+    assert "screen_truth" in ref["path"] and not ref["from_cache"]
+    # The first point, rendered on its own and scored against the cached depth-buffer truth.
+    first = doc["points"][0]
+    from app.gl.context import create_context
+    from app.pipeline import Pipeline
+
+    ctx = create_context()
+    try:
+        base = Params(scene_defaults(gear.diagonal)).replace(**first["settings"])
+        pipe = Pipeline(ctx, gear, SIZE, base)
+        pipe.render(gear.cameras[0], algos=("alchemy",))
+        trace_calls.clear()
+        truth = screen_truth.screen_truth_for(pipe, falloff="alchemy", rays=4, progress=False)
+        assert truth.from_cache and trace_calls == []
+        got = rmse(pipe.read_ao("filtered", algo="alchemy"), truth.A, truth.mask)
+        pipe.release()
+    finally:
+        ctx.release()
+    assert got == pytest.approx(first["shipped"]["rmse"], abs=1e-6)
+    # The world run of the same grid is scored against another truth; a second screen run
+    # marches nothing.
+    assert main([*args, "--out", str(tmp_path / "world")]) == 0
+    world = json.loads((tmp_path / "world" / "points.json").read_text())
+    assert world["truth"] == "world"
+    assert world["points"][0]["shipped"]["rmse"] != pytest.approx(first["shipped"]["rmse"])
+    trace_calls.clear()
+    assert main([*args, "--truth", "screen", "--out", str(tmp_path / "again")]) == 0
+    assert trace_calls == []
+    again = json.loads((tmp_path / "again" / "points.json").read_text())
+    assert [p["shipped"]["rmse"] for p in again["points"]] == [
+        p["shipped"]["rmse"] for p in doc["points"]
+    ]
+
+
+def test_tune_truth_screen_scores_its_views_against_the_depth_buffer_truth(
+    tmp_path, capsys, known_truth, gear
+):
+    out = tmp_path / "t.json"
+    code = main(
+        [
+            "tune",
+            "--size",
+            "160x90",
+            "--budget-ms",
+            "1000",
+            "--views",
+            "2",
+            "--rays",
+            "8",
+            "--rounds",
+            "1",
+            "--space",
+            "s=4,8",
+            "--space",
+            "filter_radius=2",
+            "--no-k",
+            "--truth",
+            "screen",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    assert "depth-buffer truth" in capsys.readouterr().out
+    r = scene_defaults(gear.diagonal)["r"]
+    assert known_truth == [("alchemy", 8, pytest.approx(r))] * 2  # each view, T = r
+    report = json.loads((tmp_path / "t.report.json").read_text())
+    assert report["truth"] == "screen" and report["thickness"] == pytest.approx(r)
+    assert "depth-buffer truth" in report["error"]
+    for p in (presets.load(out), presets.load(tmp_path / "t.shipped-tone.json")):
+        note = p.extensions["org.alchemy-ao-studio.tune"]
+        assert note["truth"] == "screen" and note["thickness"] == pytest.approx(r)
+        assert "depth-buffer truth" in p.source
+    # Every setting's pooled error is the one against the known truth of its two views.
+    cams = tune.tune_cameras(gear, gear.cameras[0], 2)
+    for e in report["evaluations"]:
+        params = Params(scene_defaults(gear.diagonal)).replace(**e["settings"])
+        views = render_filtered(gear, params, cams)
+        d = np.concatenate([est[m].astype(np.float64) - A[m] for est, m, A in views])
+        assert e["error"] == pytest.approx(math.sqrt(float(d @ d) / d.size), abs=1e-6)
+
+
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--truth", "sky"], "aostudio: error: --truth sky: must be world or screen"),
+        (["--truth", "screen", "--thickness", "-1"], "--thickness -1.0: must be a length > 0"),
+        (["--thickness", "0.2"], "--thickness 0.2: only the depth-buffer truth has a thickness"),
+    ],
+)
+def test_a_bad_truth_exits_2_with_one_line(tmp_path, capsys, command, flags, message):
+    args = ["sweep", "--grid", "s=4"] if command == "sweep" else ["tune", "--budget-ms", "5"]
+    out = tmp_path / ("sweep" if command == "sweep" else "t.json")
+    assert main([*args, *flags, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not out.exists()
+    with pytest.raises(ValueError, match="truth 'sky': must be one of world, screen"):
+        sweep.check_truth("sky")

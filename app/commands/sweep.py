@@ -4,7 +4,7 @@
                    --grid NAME=v1,v2,... [--grid ...] --out DIR
                    [--preset FILE] [--set ...] [--rays N] [--calibration-rays N]
                    [--no-calibration] [--rounds N] [--repeat N]
-                   [--metric rmse|calibrated_rmse]
+                   [--metric rmse|calibrated_rmse] [--truth world|screen [--thickness T]]
 
 See app/analysis/sweep.py for what is measured. Writes DIR/points.csv, DIR/points.json and
 DIR/pareto.png, and prints the Pareto front.
@@ -26,7 +26,8 @@ def register(sub) -> None:
         help="time and score a grid of settings against the ray-traced truth; Pareto front",
         description="For every algorithm and every combination of the --grid values that "
         "applies to it: error of the filtered AO against the cached ray-traced reference "
-        "(RMSE, SSIM, signed error; as shipped and calibrated), and time per pass, measured "
+        "(--truth world) or the depth-buffer truth (--truth screen) (RMSE, SSIM, signed "
+        "error; as shipped and calibrated), and time per pass, measured "
         "round-robin over --rounds rounds after every point's warm-up (median, quartiles, "
         "min-max). Two costs count as different only where their interquartile ranges do "
         "not overlap. Writes points.csv, points.json and pareto.png to --out and prints the "
@@ -95,7 +96,48 @@ def register(sub) -> None:
         default="rmse",
         help="the error axis of the front and the plot (default rmse, as shipped)",
     )
+    add_truth_options(p)
     p.set_defaults(func=run)
+
+
+def add_truth_options(p) -> None:
+    """--truth world|screen and --thickness T (shared by sweep and tune). --truth is checked
+    by :func:`check_truth_options`, not by argparse, so a bad value is one line and status 2."""
+    p.add_argument(
+        "--truth",
+        default="world",
+        metavar="world|screen",
+        help="what the error is measured against: world (default), the ray-traced reference "
+        "against the scene's triangles; screen, the same rays marched against the depth "
+        "buffer: what a screen-space method can know",
+    )
+    p.add_argument(
+        "--thickness",
+        type=float,
+        default=None,
+        metavar="T",
+        help="with --truth screen: solid thickness behind each pixel, m (default T = r)",
+    )
+
+
+def check_truth_options(args) -> None:
+    """A UsageError for a --truth other than world or screen, or a --thickness that is not a
+    length > 0 or is given without --truth screen."""
+    import math
+
+    from app.commands.options import UsageError
+
+    if args.truth not in ("world", "screen"):
+        raise UsageError(f"--truth {args.truth}: must be world or screen")
+    if args.thickness is None:
+        return
+    if not (math.isfinite(args.thickness) and args.thickness > 0):
+        raise UsageError(f"--thickness {args.thickness}: must be a length > 0 (m)")
+    if args.truth != "screen":
+        raise UsageError(
+            f"--thickness {args.thickness:g}: only the depth-buffer truth has a thickness; "
+            "add --truth screen, or drop --thickness"
+        )
 
 
 # What sweep writes into its folder (how earlier results are recognised).
@@ -109,6 +151,7 @@ def run(args) -> int:
     from app.fileio import ResultsFolder
     from app.gl.context import create_context
 
+    check_truth_options(args)
     algos = parse_algos(args.algo)
     if not args.grid:
         raise UsageError("sweep needs at least one --grid NAME=v1,v2 (e.g. --grid s=6,12,24)")
@@ -145,6 +188,8 @@ def run(args) -> int:
             repeat=args.repeat,
             rounds=args.rounds,
             metric=args.metric,
+            truth=args.truth,
+            thickness=args.thickness,
             progress=None,
             say=lambda text: print(text, file=sys.stderr),
         )
@@ -159,7 +204,8 @@ def run(args) -> int:
     print(
         f"{m['scene']} {m['size'][0]}x{m['size'][1]} on {m['renderer']}: {len(result.points)} "
         f"points; time = {m['time']}; median of {m['rounds'] * m['repeat']} frames per point "
-        f"({m['rounds']} interleaved rounds of {m['repeat']}) after {m['warmup']} warm-up"
+        f"({m['rounds']} interleaved rounds of {m['repeat']}) after {m['warmup']} warm-up; "
+        f"errors vs the {sweep.truth_label(m['truth'], m['thickness'])}"
     )
     print(
         f"Pareto front ({result.metric}, all algorithms; costs differ only where their "

@@ -5,6 +5,7 @@ time budget, over several views; written as a preset.
                   [camera options] [--size WxH] [--algo alchemy|vo|hbao] [--views N]
                   [--space NAME=v1,v2 ...] [--preset FILE] [--set ...] [--rays N]
                   [--rounds N] [--repeat N] [--max-evals N] [--out FILE] [--force]
+                  [--truth world|screen [--thickness T]]
 
 See app/analysis/tune.py for the search. For Alchemy, ``--out`` (default
 out/tuned-<scene>.json) gets an engine preset (docs/presets.md) of the answer with the tone
@@ -25,6 +26,7 @@ from pathlib import Path
 def register(sub) -> None:
     from app.algorithms import ALGOS
     from app.commands.options import add_scene_options
+    from app.commands.sweep import add_truth_options
 
     p = sub.add_parser(
         "tune",
@@ -48,7 +50,7 @@ def register(sub) -> None:
         "--target-error",
         type=float,
         metavar="E",
-        help="largest RMSE against the ray-traced truth, pooled over the views",
+        help="largest RMSE against the truth (--truth), pooled over the views",
     )
     p.add_argument(
         "--platform",
@@ -103,6 +105,7 @@ def register(sub) -> None:
         help="settings measured per search at most (default 60)",
     )
     p.add_argument("--no-k", action="store_true", help="fit sigma only, not k (Alchemy)")
+    add_truth_options(p)
     p.add_argument(
         "--out", type=Path, metavar="FILE", help="preset to write (default out/tuned-<scene>.json)"
     )
@@ -181,8 +184,10 @@ def run(args) -> int:
     from app import DEFAULT_SCENE
     from app.analysis import sweep, tune
     from app.commands.options import UsageError, scene_setup
+    from app.commands.sweep import check_truth_options
     from app.gl.context import create_context
 
+    check_truth_options(args)
     if args.platform:
         if args.preset is not None:
             raise UsageError("--platform and --preset: give one starting point")
@@ -229,6 +234,8 @@ def run(args) -> int:
             rounds=args.rounds,
             max_evals=args.max_evals,
             refine_k=not args.no_k,
+            truth=args.truth,
+            thickness=args.thickness,
             say=say,
         )
     finally:
@@ -254,6 +261,9 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
         else f"target RMSE {result.limit:g}"
     )
     m = result.meta
+    against = {"world": "ray-traced truth", "screen": "depth-buffer truth"}[m.get("truth", "world")]
+    if m.get("thickness") is not None:
+        against += f" (T = {m['thickness']:.3g} m)"
     written = []
     for ans, path in ((result.fitted, out), (result.shipped, sibling(out, ".shipped-tone.json"))):
         tone = "tone fitted" if ans.fitted else "tone as shipped"
@@ -269,6 +279,8 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
             "size": m["size"],
             "renderer": m["renderer"],
             "views": len(result.views),
+            "truth": m.get("truth", "world"),
+            "thickness": m.get("thickness"),
         }
         if result.algo == "alchemy":
             platform = getattr(args, "platform", None) if args is not None else None
@@ -282,8 +294,7 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
                     + (f", starting from presets/{platform}.json" if platform else "")
                     + f": {goal}; {len(result.views)} views; AO cost {ans.time_ms:.3g} ms "
                     f"(AO + filter, median of {m['rounds'] * m['repeat']} interleaved frames), "
-                    f"RMSE {ans.error:.4f} vs the "
-                    f"ray-traced truth"
+                    f"RMSE {ans.error:.4f} vs the {against}"
                 ),
                 comment=(
                     "AO at half resolution (ao_scale 0.5, see extensions)."
