@@ -820,8 +820,9 @@ def write_outputs(result: SweepResult, out_dir: Path, title: str | None = None) 
         result.points,
         paths["png"],
         metric=result.metric,
+        # The truth before the renderer, whose long name a narrow title cuts off.
         title=title
-        or f"{m['scene']} · {m['size'][0]}×{m['size'][1]} · {m['renderer']} · vs the {against}",
+        or f"{m['scene']} · {m['size'][0]}×{m['size'][1]} · vs the {against} · {m['renderer']}",
     )
     return paths
 
