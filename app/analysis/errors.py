@@ -354,7 +354,7 @@ def _bars(stats: dict, shape) -> np.ndarray:
         d.line([xt, y0 - 5, xt, y1 + 5], fill=heatmap.TEXT, width=2)
         label = f"total {total:+.4f}" if key == "mean" else "total 1"
         d.text(
-            (x0, y1 + 4), f"{label}; range {neg:+.3g} … {pos:+.3g}", fill=heatmap.DIM, font=small
+            (x0, y1 + 4), f"{label}; parts {neg:+.3g} and {pos:+.3g}", fill=heatmap.DIM, font=small
         )
     # Legend.
     x, y = x0, h - size - 6

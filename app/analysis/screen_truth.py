@@ -11,8 +11,8 @@ bias (app/analysis/errors.py).
 
 The height field [choice]. Every pixel Q of the frame, guard band included, is a facet: the
 part of its tangent plane (through its G-buffer point P_Q, normal n̂_Q) that its footprint
-covers, and the space behind the facet is solid for a thickness T, measured along the view
-ray. A point X that projects into pixel Q is inside when
+covers, and the space behind the facet is solid for a thickness T in depth (d = −z). A point
+X that projects into pixel Q is inside when
 
     n̂_Q·(X − P_Q) ≤ 0   and   d_X − d_F ≤ T,
 
