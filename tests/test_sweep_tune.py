@@ -341,8 +341,8 @@ def test_sweep_writes_points_plot_and_front_and_reuses_the_reference(
     ]
     assert {(r["truth"], r["thickness"]) for r in rows} == {("world", "")}
     doc = json.loads((out / "points.json").read_text())
-    assert doc["truth"] == "world" and doc["thickness"] is None
-    assert doc["falloffs"]["alchemy"] == "alchemy"
+    assert doc["truth_source"] == "world" and doc["thickness"] is None
+    assert doc["truth"]["alchemy"] == "alchemy"
     assert doc["size"] == [160, 90] and doc["renderer"] and doc["repeat"] == 1
     assert doc["rounds"] == 2 and "interleaved" in doc["timing_order"]
     assert not any(r["from_cache"] for v in doc["reference"].values() for r in v.values())
@@ -668,7 +668,7 @@ def test_sweep_truth_screen_scores_every_view_against_the_depth_buffer_truth(
     # The main view and the calibration view, each against the depth-buffer truth of T.
     assert known_truth == [("alchemy", 8, 0.3), ("alchemy", 4, 0.3)]
     doc = json.loads((out / "points.json").read_text())
-    assert doc["truth"] == "screen" and doc["thickness"] == 0.3
+    assert doc["truth_source"] == "screen" and doc["thickness"] == 0.3
     assert all(r["thickness"] == 0.3 for v in doc["reference"].values() for r in v.values())
     rows = list(csv.DictReader(open(out / "points.csv", encoding="utf-8")))
     assert list(rows[0])[-2:] == ["truth", "thickness"]
@@ -694,7 +694,7 @@ def test_sweep_truth_screen_marches_the_depth_buffer_and_reuses_its_cache(
     assert trace_calls, "the depth-buffer truth is marched"
     doc = json.loads((tmp_path / "screen" / "points.json").read_text())
     r = scene_defaults(gear.diagonal)["r"]
-    assert doc["truth"] == "screen" and doc["thickness"] == pytest.approx(r)  # T = r
+    assert doc["truth_source"] == "screen" and doc["thickness"] == pytest.approx(r)  # T = r
     (ref,) = doc["reference"]["main"].values()
     assert "screen_truth" in ref["path"] and not ref["from_cache"]
     # The first point, rendered on its own and scored against the cached depth-buffer truth.
@@ -719,7 +719,7 @@ def test_sweep_truth_screen_marches_the_depth_buffer_and_reuses_its_cache(
     # marches nothing.
     assert main([*args, "--out", str(tmp_path / "world")]) == 0
     world = json.loads((tmp_path / "world" / "points.json").read_text())
-    assert world["truth"] == "world"
+    assert world["truth_source"] == "world"
     assert world["points"][0]["shipped"]["rmse"] != pytest.approx(first["shipped"]["rmse"])
     trace_calls.clear()
     assert main([*args, "--truth", "screen", "--out", str(tmp_path / "again")]) == 0

@@ -66,8 +66,8 @@ worse in both, better in one.
 Outputs (:func:`write_outputs`): ``points.csv``, ``points.json``, ``pareto.png``
 (:func:`app.analysis.plot.plot_pareto`, drawn with Pillow, the spreads as horizontal error
 bars, the truth named in its title) and the front as a text table (:func:`front_table`). The
-truth is recorded in ``points.json`` (``"truth"``: world | screen, ``"thickness"``: T in m or
-null; the falloff each method is scored against under ``"falloffs"``) and in the last two
+truth is recorded in ``points.json`` (``"truth_source"``: world | screen, ``"thickness"``: T in
+m or null; ``"truth"`` keeps the falloff each method is scored against) and in the last two
 columns of ``points.csv`` (``truth``, ``thickness``).
 """
 
@@ -697,10 +697,11 @@ def run_sweep(
                 }
                 for v in views
             },
-            # Which truth every point is scored against, and its T (m; the screen's only).
-            "truth": truth,
+            # The falloff each method is scored against ("truth", as before --truth existed),
+            # which truth that is (world | screen) and its T (m; the screen's only).
+            "truth": {a: REGISTRY[a].truth for a in ALGOS},
+            "truth_source": truth,
             "thickness": T,
-            "falloffs": {a: REGISTRY[a].truth for a in ALGOS},
             "calibration": (
                 f"gain fitted on the camera orbited {CALIBRATION_ORBIT_DEG:g}° about its target "
                 f"({calibration_rays} rays/pixel), applied to the main view"
@@ -779,7 +780,7 @@ def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
             "time_q3_ms": f"{p.time_q3_ms:.4g}",
             "time_iqr_ms": f"{p.time_q3_ms - p.time_q1_ms:.4g}",
             "time_frames": len(p.time_samples_ms),
-            "truth": result.meta.get("truth", "world"),
+            "truth": result.meta.get("truth_source", "world"),
             "thickness": "" if thickness is None else f"{thickness:.4g}",
         }
         for c in pass_cols:
@@ -815,7 +816,7 @@ def write_outputs(result: SweepResult, out_dir: Path, title: str | None = None) 
     }
     atomic_write_text(paths["json"], json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
     m = result.meta
-    against = truth_label(m.get("truth", "world"), m.get("thickness"))
+    against = truth_label(m.get("truth_source", "world"), m.get("thickness"))
     plot_pareto(
         result.points,
         paths["png"],

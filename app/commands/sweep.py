@@ -205,7 +205,7 @@ def run(args) -> int:
         f"{m['scene']} {m['size'][0]}x{m['size'][1]} on {m['renderer']}: {len(result.points)} "
         f"points; time = {m['time']}; median of {m['rounds'] * m['repeat']} frames per point "
         f"({m['rounds']} interleaved rounds of {m['repeat']}) after {m['warmup']} warm-up; "
-        f"errors vs the {sweep.truth_label(m['truth'], m['thickness'])}"
+        f"errors vs the {sweep.truth_label(m['truth_source'], m['thickness'])}"
     )
     print(
         f"Pareto front ({result.metric}, all algorithms; costs differ only where their "
