@@ -414,10 +414,12 @@ TABLE: tuple[Param, ...] = (
         label="Normal-aware filter",
         unit="",
         default=False,
+        kind="define",
         type=bool,
         group="filter",
         stage="bilateral",
-        doc="Also weight taps by max(0, 1 − E·(1 − n̂_t·n̂_C)).",
+        doc="Also weight taps by max(0, 1 − E·(1 − n̂_t·n̂_C)). A define: llvmpipe runs both "
+        "sides of a uniform branch, so a switched-off normal fetch still cost one per tap.",
         section="filter",
     ),
     # --- Composite -------------------------------------------------------------------------

@@ -175,7 +175,7 @@ DERIVED: tuple[Derived, ...] = (
         ("s", "max_bands"),
         _spiral_turns,
         {**_INT_LIST, "items": {"type": "integer", "minimum": 1}},
-        "τ for each n_b (the uniform array u_tau[B] of alchemy.frag).",
+        "τ for each n_b: alchemy.frag's u_spiral[b − 1] turns by Δ = 2π·τ/n_b per tap.",
     ),
     Derived(
         "filter_width",

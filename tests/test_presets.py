@@ -187,7 +187,9 @@ def shader_inputs(doc, width, height, fov_y_deg):
             "SAMPLES": lod["s"],
             "MAX_BANDS": lod["max_bands"],
             "LOD": int(lod["lod"]),
+            "K_IS_ONE": int(float(ao["k"]) == 1.0),
             "FILTER_RADIUS": flt["filter_radius"],
+            "FILTER_NORMALS": int(flt["filter_normals"]),
         },
         "alchemy": {
             "u_size_px": full,
@@ -201,13 +203,19 @@ def shader_inputs(doc, width, height, fov_y_deg):
             "u_r_min_px": float(lod["r_min_px"]) * px,
             "u_r_full_px": float(lod["r_full_px"]) * px,
             "u_r_max_px": float(lod["r_max_px"]) * px,
-            "u_tau": [float(t) for t in der["spiral_turns"]],
+            "u_rotation": 0.0,
+            "u_spiral": [
+                [math.cos(d), math.sin(d), math.cos(d / 2), math.sin(d / 2)]
+                for d in (
+                    2.0 * math.pi * t / n
+                    for t, n in zip(der["spiral_turns"], der["band_samples"], strict=True)
+                )
+            ],
         },
         "bilateral": {
             "u_size_px": full,
             "u_step": int(flt["filter_step"]),
             "u_edge_sharpness": float(flt["edge_sharpness"]),
-            "u_filter_normals": bool(flt["filter_normals"]),
             "u_gauss": [float(w) for w in der["filter_gauss"]],
         },
     }
@@ -242,7 +250,8 @@ def app_shader_inputs(params: Params, width: int, height: int, fov: float) -> di
     full = (width + 2 * g, height + 2 * g)
     u = alchemy.uniforms(params, proj_scale(fov, height), full, px_scale(height))
     b = bilateral.uniforms(params, full, (1, 0), (1.0, 1.0, 0.0, 0.0))
-    del b["u_axis"], b["u_proj_info"]
+    del b["u_axis"], b["u_ray"]  # the frame's axis and pixel ray: not preset values
+    u["u_spiral"] = u["u_spiral"].tolist()
     defines = {**alchemy.defines(params), **bilateral.defines(params)}
     return plain({"defines": defines, "alchemy": u, "bilateral": b})
 
@@ -657,7 +666,12 @@ def test_independent_reader_reconstructs_the_shader_uniforms(tmp_path, name):
         cwd="/",
     )
     assert res.returncode == 0, res.stderr
-    assert json.loads(res.stdout) == app_shader_inputs(params, w, h, fov)
+    got, want = json.loads(res.stdout), app_shader_inputs(params, w, h, fov)
+    # The spiral's turns are float32 in the app, float64 in the reader: equal to float32.
+    np.testing.assert_allclose(
+        got["alchemy"].pop("u_spiral"), want["alchemy"].pop("u_spiral"), rtol=0, atol=1e-7
+    )
+    assert got == want
 
 
 def test_independent_reader_refuses_what_the_schema_refuses(tmp_path):

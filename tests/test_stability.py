@@ -293,7 +293,8 @@ def test_face_normals_face_the_camera_on_tiny_targets(make_pipeline, size):
     facing = np.sum(nrm[..., :3] * -pos[..., :3], axis=-1)
     assert (facing[geo] > 0).all()
     world_n = nrm[..., :3][geo] @ np.linalg.inv(pipe.frame.view)[:3, :3].T
-    np.testing.assert_allclose(world_n, np.tile([0, 1, 0], (geo.sum(), 1)), atol=1e-5)
+    # The G-buffer keeps n̂ octahedral in two 16-bit floats: about 1e-4 of quantisation.
+    np.testing.assert_allclose(world_n, np.tile([0, 1, 0], (geo.sum(), 1)), atol=1e-4)
     for algo in ALGOS:
         np.testing.assert_array_equal(pipe.read_ao("raw", algo=algo), 1.0)
 

@@ -12,9 +12,7 @@ from app.passes.targets import FullscreenPass, float_texture
 
 
 def defines(params) -> dict:
-    """FILTER_NORMALS is a define, though the table lists w_n as a uniform: llvmpipe runs
-    both sides of a uniform branch, so a switched-off normal fetch still cost one fetch per
-    tap (bilateral.frag)."""
+    """FILTER_RADIUS and FILTER_NORMALS (w_n: a define, see its table entry)."""
     return {
         "FILTER_RADIUS": params["filter_radius"],
         "FILTER_NORMALS": int(bool(params["filter_normals"])),
