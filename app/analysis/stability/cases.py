@@ -51,6 +51,10 @@ from app.synthetic import flat_plane, wall_on_floor
 # Tolerances, stated once (measured on llvmpipe at the small targets; see the report).
 PLANE_TOL = 1e-3  # flat plane at z32f / d32f / d24, and at d16 with β ≥ 1e-4 and near ≥ 0.5 m
 VO_D16_TOL = 1e-2  # VO has no bias: its 16-bit flat plane (near 0.5 m) measured 2.6e-3..3.6e-3
+# VO's tangent-plane calibration reads the normal, which the G-buffer keeps octahedral in 16 bits
+# (about 3e-5 per component): at half resolution on a grazing plane that shows as up to 1.3e-3
+# (160×90, every sample scene's camera); Alchemy and HBAO still read exactly 1.
+VO_HALF_PLANE_TOL = 3e-3
 GAME_NEAR = 0.5  # a game-like near plane (m) for the talk's 16-bit slide
 SLIDE_SIZE = (320, 180)
 
@@ -723,9 +727,10 @@ if "ao_scale" in P.BY_NAME:  # AO at half resolution, upsampled (where the pipel
         Case(
             "plane, AO at half resolution",
             "target",
-            f"flat plane A = 1 (|1 − A| ≤ {PLANE_TOL:g}) through downsample and upsample",
+            f"flat plane A = 1 (|1 − A| ≤ {PLANE_TOL:g}; VO ≤ {VO_HALF_PLANE_TOL:g}, its "
+            "calibration reads the 16-bit normal) through downsample and upsample",
             _one(lambda i, a: _plane(i, ao_scale=0.5)),
-            plane_within(PLANE_TOL),
+            plane_within(PLANE_TOL, {"vo": VO_HALF_PLANE_TOL}),
         ),
         Case(
             "scene, AO at half resolution",
