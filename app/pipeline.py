@@ -405,9 +405,16 @@ class Pipeline:
             )
         return out
 
-    def image(self, view: str, algo: str = "alchemy") -> np.ndarray:
+    def view_size(self, view: str) -> tuple[int, int]:
+        """(w, h) of a view's image: the render size, or with the guard band for ``full``."""
+        return self.full_size if view == "full" else self.size
+
+    def image(self, view: str, algo: str = "alchemy", target=None) -> np.ndarray | None:
         """(h, w, 3) uint8 sRGB of one view of the last frame (``full`` keeps the guard);
-        raw, filtered, lit and full show ``algo``'s AO (lod is Alchemy's shader LOD only)."""
+        raw, filtered, lit and full show ``algo``'s AO (lod is Alchemy's shader LOD only).
+
+        ``target``: a caller-owned RGBA8 framebuffer of :meth:`view_size` to composite into on
+        the GPU instead; nothing is read back and None is returned (the GUI's views)."""
         if view not in VIEWS:
             raise ValueError(f"unknown view {view!r}; valid: {', '.join(VIEWS)}")
         if self.frame is None:
@@ -427,6 +434,7 @@ class Pipeline:
             guard=self.guard,
             camera_to_world=self.frame.view[:3, :3].T,
             params=self.params,
+            target=target,
         )
         _rebind(previous)
         return img

@@ -80,15 +80,21 @@ class CompositePass:
         guard: int,
         camera_to_world: np.ndarray,
         params,
-    ) -> np.ndarray:
+        target: moderngl.Framebuffer | None = None,
+    ) -> np.ndarray | None:
         """(h, w, 3) uint8 sRGB image, row 0 = top. ``full`` keeps the guard band. ``z`` and
-        ``normal``: the G-buffer's targets (R32F z, 0 for sky; RG16 octahedral normal)."""
+        ``normal``: the G-buffer's targets (R32F z, 0 for sky; RG16 octahedral normal).
+
+        ``target``: a caller-owned framebuffer of the view's size (RGBA8) to draw into instead;
+        nothing is read back and None is returned (the GUI shows that texture as it is)."""
         full_w, full_h = z.size
         if view == "full":
             size, offset = (full_w, full_h), 0
         else:
             size, offset = (full_w - 2 * guard, full_h - 2 * guard), guard
-        tex, fbo = self._target(size)
+        if target is not None and tuple(target.size) != size:
+            raise ValueError(f"composite target {target.size}, the {view} view is {size}")
+        fbo = target if target is not None else self._target(size)[1]
         prog = self.programs.get("fullscreen.vert", "composite.frag", defines())
         for unit, t in enumerate((ao_raw, ao_filtered, z, normal, spp)):
             t.use(unit)
@@ -115,6 +121,8 @@ class CompositePass:
         )
         fbo.use()
         self.quad.draw(prog.program)
+        if target is not None:
+            return None
         img = np.frombuffer(fbo.read(components=3), dtype=np.uint8).reshape(size[1], size[0], 3)
         return img[::-1].copy()
 
