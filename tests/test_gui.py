@@ -204,12 +204,12 @@ def test_renderer_previews_while_interacting_then_refines_to_the_cli_frame(
     scene, cam = wall_on_floor()
     params = Params(scene_defaults(scene.diagonal))
     clock = Clock()
-    r = Renderer(ctx, scene, (480, 270), params, programs, clock=clock)
+    r = Renderer(ctx, scene, (960, 540), params, programs, clock=clock)
     try:
         assert r.update(cam, params, ["filtered"], interacting=False) == "full"  # first frame
         dark = params.replace(sigma=params.sigma * 4)
         assert r.update(cam, dark, ["filtered"], interacting=True) == "preview"
-        assert r.stats.size == r.preview_size() and r.stats.size[1] < 270
+        assert r.stats.size == r.preview_size() == (480, 270)  # never under 480×270
         assert "gbuffer" not in r.stats.times_ms or r.frames_rendered["preview"] == 1
         assert r.update(cam, dark, ["filtered"], interacting=True) == ""  # nothing changed
         assert not r.settled
@@ -217,10 +217,27 @@ def test_renderer_previews_while_interacting_then_refines_to_the_cli_frame(
         assert r.update(cam, dark, ["filtered"], interacting=False) == "full"
         assert r.settled
         ours = r.read_ao("filtered")
-        ref = make_pipeline(scene, (480, 270), dark)
+        ref = make_pipeline(scene, (960, 540), dark)
         ref.render(cam)
         np.testing.assert_array_equal(ours, ref.read_ao("filtered"))
         assert r.mean("filtered") < 1.0
+    finally:
+        r.release()
+
+
+def test_a_render_size_no_larger_than_the_preview_renders_every_change_in_full(ctx, programs):
+    from app.gui.renderer import Renderer
+    from app.synthetic import wall_on_floor
+
+    scene, cam = wall_on_floor()
+    params = Params(scene_defaults(scene.diagonal))
+    r = Renderer(ctx, scene, (480, 270), params, programs, clock=Clock())
+    try:
+        assert r.update(cam, params, ["filtered"], interacting=False) == "full"
+        dark = params.replace(sigma=params.sigma * 4)
+        assert r.update(cam, dark, ["filtered"], interacting=True) == "full"
+        assert r.settled and r.preview is None  # the frame is already the final one
+        assert r.update(cam, dark, ["filtered"], interacting=False) == ""
     finally:
         r.release()
 
@@ -236,7 +253,7 @@ def test_renderer_keeps_the_last_good_frame_when_a_shader_fails(ctx, programs, m
     r = Renderer(ctx, scene, (96, 54), params, programs, clock=clock)
     try:
         r.update(cam, params, ["filtered"], interacting=False)
-        good = r.images["filtered"].copy()
+        good = r.read_image("filtered").copy()
         real_get = programs.get
 
         def failing(vertex, fragment, defines=None):
@@ -249,12 +266,47 @@ def test_renderer_keeps_the_last_good_frame_when_a_shader_fails(ctx, programs, m
         assert r.update(cam, bad, ["filtered"], interacting=False) == ""
         assert "broken on purpose" in r.error
         assert r.good_params == params
-        np.testing.assert_array_equal(r.images["filtered"], good)  # the last good frame stays
+        np.testing.assert_array_equal(r.read_image("filtered"), good)  # the last good frame stays
         back = params.replace(s=13)
-        assert r.update(cam, back, ["filtered"], interacting=False) == "preview"
+        assert r.update(cam, back, ["filtered"], interacting=False) == "full"  # no preview
         assert r.error is None and r.good_params == back
-        clock.t += 1.0
-        assert r.update(cam, back, ["filtered"], interacting=False) == "full"
+    finally:
+        r.release()
+
+
+def test_views_are_gpu_textures_and_frames_transfer_nothing(ctx, programs):
+    """The views are composited into textures on the GPU and shown as they are: no read-back
+    and no upload while σ is dragged or while nothing changes; one texel for the readout."""
+    from app.gui.renderer import Renderer, Transfers, image
+    from app.synthetic import wall_on_floor
+
+    scene, cam = wall_on_floor()
+    params = Params(scene_defaults(scene.diagonal))
+    views = ["env", "raw", "filtered", "lit", "lod", "full"]
+    r = Renderer(ctx, scene, (960, 540), params, programs, clock=Clock())
+    try:
+        assert r.update(cam, params, views, interacting=False) == "full"
+        for v in views:
+            assert r.is_gpu_view(v)
+            np.testing.assert_array_equal(r.read_image(v), image(r.shown, v))  # bit for bit
+        dragged = [params.replace(sigma=params.sigma * (1.5 + i)) for i in range(4)]
+        with Transfers() as moved:
+            for p in dragged:
+                assert r.update(cam, p, views[:4], interacting=True) == "preview"
+        with Transfers() as still:
+            for _ in range(4):
+                assert r.update(cam, dragged[-1], views[:4], interacting=True) == ""
+        assert moved.calls == [] and still.calls == []
+        # raw, filtered and lit follow σ at the preview size; env shows no AO: it keeps the
+        # full frame's image instead of being composited again
+        assert r.textures["raw"].size == r.textures["lit"].size == r.preview_size()
+        assert r.textures["env"].size == (960, 540)
+        np.testing.assert_array_equal(r.read_image("env"), image(r.full, "env"))
+        np.testing.assert_array_equal(r.read_image("lit"), image(r.shown, "lit"))
+        with Transfers() as probe:
+            rgb = [r.pixel("lit", 10, 20) for _ in range(3)]
+        assert probe.calls == ["Framebuffer.read"]  # one texel, read once
+        assert rgb[0] == tuple(int(c) for c in r.read_image("lit")[20, 10])
     finally:
         r.release()
 
@@ -423,6 +475,17 @@ def test_camera_moves_and_the_workspace_keeps_it(gui):
     ws = store.load_workspace(gui["workspace"])
     assert ws.camera == camera_from_json(gui["camera_after_reset"])
     assert ws.camera.name == "fit"
+
+
+def test_the_views_on_screen_are_the_gpu_composites_and_nothing_is_read_back(gui):
+    # mouse resting on a view, nothing changing; then σ changed in every frame
+    assert gui["still_frames_transfers"] == [], gui["still_frames_transfer_callers"]
+    assert gui["sigma_frames_transfers"] == [], gui["sigma_frames_transfer_callers"]
+    assert gui["sigma_frames_rendered"] >= 15
+    assert gui["drawn_views"] == sorted(["env", "raw", "filtered", "lit"])
+    assert all(gui["drawn_are_gpu_views"].values()), gui["drawn_are_gpu_views"]
+    assert all(gui["gpu_view_is_the_composite"].values()), gui["gpu_view_is_the_composite"]
+    assert " px (" in gui["hover_text"] and "rgb" in gui["hover_text"]
 
 
 def test_screenshots_show_the_window(gui):

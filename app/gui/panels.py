@@ -119,7 +119,7 @@ def draw(app):
     r = app.renderer
     p = app.params
     lod = (p.samples_per_band, p.max_bands, p.lod, p.s)
-    inp = app.viewer.draw(r.textures, r.images, lod)
+    inp = app.viewer.draw(r.textures, r.pixel, lod)
     imgui.end_child()
     _status(app)
     imgui.end()
@@ -386,6 +386,7 @@ PASS_LABELS = {
     "downsample": "Half-size G-buffer",
     "ao": "AO",
     "filter": "filter",
+    "composite": "Views (composite)",
 }
 
 
@@ -396,6 +397,14 @@ def pass_label(key: str) -> str:
     if not algo:
         return PASS_LABELS.get(key, key)
     return f"{(REGISTRY[algo].short if algo in REGISTRY else algo)} {PASS_LABELS.get(stage, stage)}"
+
+
+def composite_share(frames) -> float | None:
+    """Composite ms over frame ms, summed over the frames of ``frames`` (Studio.frame_log
+    rows) that rendered or composited something; None when none did."""
+    rows = [f for f in frames if f[2] or f[4] > 0]
+    total = sum(f[0] for f in rows)
+    return sum(f[4] for f in rows) / total if rows and total > 0 else None
 
 
 def _timings(app) -> None:
@@ -427,6 +436,9 @@ def _timings(app) -> None:
             imgui.table_next_column()
             imgui.text(f"{ms:7.1f} ms")
         imgui.end_table()
+    share = composite_share(app.frame_log[-60:])
+    if share is not None:
+        imgui.text_disabled(f"Composite: {100 * share:.1f} % of the frame time (frames rendered)")
     fp = app.frame_parts
     if fp:
         imgui.text_disabled(
@@ -586,7 +598,7 @@ def _status(app) -> None:
         f"{app.fps():5.1f} fps · {st.which} {st.size[0]}×{st.size[1]} · {passes} ms · "
         f"views {st.composite_ms:.1f} ms · {state}"
     )
-    mean = r.mean("filtered")
+    mean = r.mean("filtered") if r.still else None  # a read-back: once per still frame
     extra = f"mean filtered A (as shown) {mean:.4f}" if mean is not None else ""
     imgui.text_disabled(f"{app.renderer_name}   {extra}   {app.viewer.hover_text}")
 

@@ -7,8 +7,10 @@ parameters, same camera → the same AO.
 Responsiveness on a software rasteriser: a full 1280×720 frame takes ~0.5 s on llvmpipe, so
 while the artist drags a slider or the camera (``interacting``), or for ``SETTLE_S`` after the
 last change, a *preview* pipeline renders at a reduced scale of the render size, chosen from
-``PREVIEW_SCALES`` to keep a preview frame near ``PREVIEW_BUDGET_MS``; once things are still,
-the *full* pipeline renders once at the render size (refinement). Nothing renders while
+``PREVIEW_SCALES`` to keep a preview frame near ``PREVIEW_BUDGET_MS`` but never under
+``MIN_PREVIEW_PX`` (480×270 at 16:9); once things are still, the *full* pipeline renders once
+at the render size (refinement). A render size no larger than that has no preview: the full
+pipeline renders every change, and each frame is already the final one. Nothing renders while
 nothing changes.
 
 Defines that recompile (s, max_bands, lod, filter_radius, normals, depth): the ProgramCache
@@ -21,6 +23,13 @@ While only parameters change (a slider drag), the pipelines keep their G-buffer
 (``Pipeline.render(..., reuse_gbuffer=True)``: same camera, targets and G-buffer defines give a
 bit-identical G-buffer), which is most of a small preview's cost on llvmpipe (83 k triangles).
 
+The views never leave the GPU: each view on screen is composited (app/passes/composite.py,
+the same pass as ``aostudio render``'s images) into its own RGBA8 texture, which ImGui draws
+as it is (GL rows: row 0 is the bottom, so the viewer flips V). Nothing is read back per
+frame: one pixel for the mouse readout, a whole view only on request (:meth:`read_image`:
+tests, the mean in the status line once a frame is settled). The live reference and its error
+map are CPU images; :meth:`upload` writes them once each time they change.
+
 Errors (a parameter set the pipeline refuses, a shader that does not compile after an edit on
 disk) never propagate: :attr:`Renderer.error` holds the message, the last good frame stays in
 the textures, and rendering goes on with the last good parameters (the camera stays live).
@@ -29,8 +38,10 @@ the textures, and rendering goes on with the last good parameters (the camera st
 from __future__ import annotations
 
 import time
+import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import moderngl
 import numpy as np
@@ -40,7 +51,7 @@ from app.camera import Camera
 from app.gl.programs import ProgramCache, ShaderCompileError
 from app.gl.shader_source import ShaderSourceError
 from app.gui.param_ui import define_neighbours, defines_key
-from app.params import ParamError, Params
+from app.params import TABLE, ParamError, Params
 from app.passes.composite import VIEW_TITLES
 from app.pipeline import Pipeline
 
@@ -48,7 +59,7 @@ PREVIEW_SCALES = (1 / 8, 1 / 6, 1 / 4, 1 / 3, 1 / 2)
 PREVIEW_BUDGET_MS = 45.0
 SETTLE_S = 0.25  # still for this long after the last change → render at full resolution
 WARM_AFTER_S = 0.8  # still for this long → compile neighbour variants, one per frame
-MIN_PREVIEW_PX = 135  # the preview's shorter side never goes below this (240×135 at 16:9)
+MIN_PREVIEW_PX = 270  # the preview's shorter side never goes below this (480×270 at 16:9)
 
 RENDER_ERRORS = (ShaderCompileError, ShaderSourceError, ParamError, ValueError, moderngl.Error)
 
@@ -57,8 +68,14 @@ RENDER_ERRORS = (ShaderCompileError, ShaderSourceError, ParamError, ValueError, 
 # views; the other algorithms of app.pipeline.ALGOS (VO, HBAO) add their raw, filtered and lit
 # AO. The live ray-traced reference and its error map (app.gui.live_reference) are views of
 # the pseudo-algorithm "reference": the studio uploads their images, the renderer never
-# composites them.
+# composites them. Every view's texture is in GL row order (row 0 = bottom).
 OTHER_ALGO_VIEWS = ("raw", "filtered", "lit")
+# Views that show no AO: their image follows from the camera and the parameters of these stages
+# only (app.params.TABLE's ``stage``). While only AO or filter parameters change (σ dragged),
+# the texture they have is this frame's image already (perhaps at a higher resolution, from the
+# last full frame) and is not composited again.
+AO_FREE_VIEWS = {"env"}
+AO_FREE_STAGES = ("gbuffer", "composite")
 
 
 @dataclass(frozen=True)
@@ -93,9 +110,14 @@ def algos_for(views: Iterable[str]) -> tuple[str, ...]:
 
 
 def image(pipe: Pipeline, view: str) -> np.ndarray:
-    """(h, w, 3) uint8 sRGB, row 0 = top, of one view of ``pipe``'s last frame."""
+    """(h, w, 3) uint8 sRGB, row 0 = top, of one view of ``pipe``'s last frame (a read-back:
+    for tests and comparisons; the GUI composites into textures, :meth:`Renderer.update`)."""
     spec = SPECS[view]
     return pipe.image(spec.view, algo=spec.algo)
+
+
+def view_size(pipe: Pipeline, view: str) -> tuple[int, int]:
+    return pipe.view_size(SPECS[view].view)
 
 
 @dataclass
@@ -132,8 +154,16 @@ class Renderer:
         self.preview: Pipeline | None = None
         self.warm: Pipeline | None = None
         self.preview_scale_index = 2
+        # What ImGui draws: view → its RGBA8 texture (GL rows), a colour attachment of one of
+        # self._targets (composited on the GPU) or an uploaded CPU image (the reference).
         self.textures: dict[str, moderngl.Texture] = {}
-        self.images: dict[str, np.ndarray] = {}  # what each texture holds (CPU copy)
+        self.versions: dict[str, int] = {}  # view → bumped each time its texture changes
+        self._targets: dict[tuple[str, tuple[int, int]], tuple] = {}  # (view, size) → tex, fbo
+        self._uploaded: dict[str, np.ndarray] = {}  # the CPU images of uploaded views
+        self._read_cache: dict[str, tuple[int, np.ndarray]] = {}  # view → (version, image)
+        self._pixel_cache: tuple | None = None  # (view, version, x, y) → rgb
+        self._view_keys: dict[str, tuple | None] = {}  # view → _input_key of its image
+        self._shown_key: tuple | None = None  # (camera, params, algos) of the frame on screen
         self.shown: Pipeline | None = None
         self.stats = FrameStats()
         self.error: str | None = None
@@ -142,11 +172,13 @@ class Renderer:
         self._full_key: tuple | None = None
         self._preview_key: tuple | None = None
         self._last_change = -1e9
+        self._quiet = False
         self._warmed: set[tuple] = set()
         self._warm_queue: list[Params] = []
         self._warm_for: tuple | None = None
         self._composited: set[str] = set()
         self.frames_rendered = {"preview": 0, "full": 0}
+        self.update_composite_ms = 0.0  # composite time of the last update()
         self.full_times_ms: dict[str, float] = {}
 
     # -- configuration -------------------------------------------------------------------
@@ -192,10 +224,12 @@ class Renderer:
         the frame on screen did not run keeps its last image."""
         views = list(views)
         algos = tuple(algos) if algos is not None else algos_for(views)
+        self.update_composite_ms = 0.0
         now = self.clock()
         if self._want is None or self._want[0] != camera or self._want[1] != params:
             self._last_change = now
         self._want = (camera, params, algos)
+        self._quiet = now - self._last_change >= SETTLE_S
         if self._failed is not None and params == self._failed:
             params = self.good_params  # keep rendering the camera with the last good values
         elif self._failed is not None:
@@ -205,7 +239,7 @@ class Renderer:
         first = self.shown is None
         settled = not interacting and (first or now - self._last_change >= SETTLE_S)
         did = ""
-        if not _covers(self._full_key, key) and settled:
+        if not _covers(self._full_key, key) and (settled or self.preview_size() == self.size):
             did = self._render("full", self.full, key, now)
         elif not _covers(self._full_key, key) and not _covers(self._preview_key, key):
             if self.preview is None:
@@ -239,6 +273,7 @@ class Renderer:
         else:
             self._preview_key = key
         self.shown = pipe
+        self._shown_key = key
         self._composited = set()
         self.stats = FrameStats(which, pipe.size, dict(frame.times_ms), 0.0, 0.0, now, algos)
         self.stats.total_ms = (self.clock() - t0) * 1e3
@@ -276,47 +311,98 @@ class Renderer:
             self._forget_warm()
 
     def _composite(self, views: Iterable[str]) -> None:
+        """Composite each view not yet composited for the frame on screen into its texture,
+        on the GPU (no read-back); timed around ``ctx.finish()`` like the passes."""
         if self.shown is None:
             return
-        t0 = self.clock()
         done = self._composited
         ran = self.shown.frame.algos if self.shown.frame is not None else ()
-        for v in views:
-            if v in done or v not in SPECS or SPECS[v].algo not in ran:
+        todo = [v for v in views if v not in done and v in SPECS and SPECS[v].algo in ran]
+        if not todo:
+            return
+        self.ctx.finish()
+        t0 = self.clock()
+        for v in todo:
+            spec = SPECS[v]
+            key = self._input_key(v)
+            if key is not None and self._view_keys.get(v) == key and v in self.textures:
+                done.add(v)  # the image it shows is this frame's (σ dragged: env stays)
                 continue
             try:
-                img = image(self.shown, v)
+                tex, fbo = self._target(v, view_size(self.shown, v))
+                self.shown.image(spec.view, algo=spec.algo, target=fbo)
             except RENDER_ERRORS as exc:
                 self.error = f"{VIEWS.get(v, v)}: {exc}"
                 continue
             finally:
                 _screen(self.ctx)
-            self._upload(v, img)
+            self._show(v, tex)
+            self._view_keys[v] = key
             done.add(v)
-        self.stats.composite_ms += (self.clock() - t0) * 1e3
+        self.ctx.finish()
+        ms = (self.clock() - t0) * 1e3
+        self.stats.composite_ms += ms
+        self.update_composite_ms += ms
+
+    def _input_key(self, view: str) -> tuple | None:
+        """What an AO-free view's image follows from (None: everything, re-composite)."""
+        if view not in AO_FREE_VIEWS or self._shown_key is None:
+            return None
+        camera, params, _ = self._shown_key
+        return (camera, tuple((p.name, params[p.name]) for p in TABLE if p.stage in AO_FREE_STAGES))
+
+    def _target(self, view: str, size: tuple[int, int]) -> tuple:
+        """The RGBA8 texture and framebuffer a view is composited into at this size. One per
+        (view, size): the preview and the full frame keep theirs (llvmpipe specialises its
+        rasteriser per framebuffer size, so re-allocating on every switch would cost)."""
+        t = self._targets.get((view, size))
+        if t is None:
+            live = self._live_sizes(view)
+            for k in [k for k in self._targets if k[0] == view and k[1] not in live]:
+                self._release_target(k)
+            tex = self.ctx.texture(size, 4, dtype="f1")
+            tex.repeat_x = tex.repeat_y = False
+            t = self._targets[(view, size)] = (tex, self.ctx.framebuffer([tex]))
+            _screen(self.ctx)
+        return t
+
+    def _live_sizes(self, view: str) -> set[tuple[int, int]]:
+        return {view_size(p, view) for p in (self.full, self.preview) if p is not None}
+
+    def _release_target(self, key: tuple) -> None:
+        tex, fbo = self._targets.pop(key)
+        if self.textures.get(key[0]) is tex:
+            del self.textures[key[0]]
+            self._view_keys.pop(key[0], None)
+        fbo.release()
+        tex.release()
+
+    def _show(self, view: str, tex: moderngl.Texture) -> None:
+        self.textures[view] = tex
+        self.versions[view] = self.versions.get(view, 0) + 1
 
     def upload(self, view: str, img: np.ndarray) -> None:
         """Show ``img`` ((h, w, 3) uint8, row 0 = top) as ``view`` (for views the renderer does
-        not composite itself: the live reference)."""
-        self._upload(view, img)
-
-    def drop(self, view: str) -> None:
-        tex = self.textures.pop(view, None)
-        if tex is not None:
-            tex.release()
-        self.images.pop(view, None)
-
-    def _upload(self, view: str, img: np.ndarray) -> None:
+        not composite itself: the live reference). Call it when the image changes: it writes
+        the texture every time."""
         h, w, _ = img.shape
         tex = self.textures.get(view)
-        if tex is None or tex.size != (w, h):
-            if tex is not None:
-                tex.release()
+        if view not in self._uploaded or tex is None or tex.size != (w, h):
+            self.drop(view)
             tex = self.ctx.texture((w, h), 3, dtype="f1")
             tex.repeat_x = tex.repeat_y = False
-            self.textures[view] = tex
-        tex.write(np.ascontiguousarray(img).tobytes())
-        self.images[view] = img
+        tex.write(np.ascontiguousarray(img[::-1]).tobytes())  # GL rows, as the composites
+        self._uploaded[view] = img
+        self._show(view, tex)
+
+    def drop(self, view: str) -> None:
+        """Forget an uploaded view (the reference when its frame changes)."""
+        if view in self._uploaded:
+            self._uploaded.pop(view)
+            tex = self.textures.pop(view, None)
+            if tex is not None:
+                tex.release()
+        self._read_cache.pop(view, None)
 
     @property
     def settled(self) -> bool:
@@ -325,6 +411,18 @@ class Renderer:
             return False
         camera, params, algos = self._want
         return _covers(self._full_key, (camera, self._effective(params), algos))
+
+    @property
+    def still(self) -> bool:
+        """Settled, and the last update() came SETTLE_S or more after the last change (no edit
+        in flight; a slow frame does not make its own change look old)."""
+        return self.settled and self._quiet
+
+    def is_gpu_view(self, view: str) -> bool:
+        """The texture shown for ``view`` is one the composite pass renders into (not an
+        upload)."""
+        tex = self.textures.get(view)
+        return tex is not None and any(t is tex for t, _ in self._targets.values())
 
     def _effective(self, params: Params) -> Params:
         return self.good_params if self._failed is not None and params == self._failed else params
@@ -376,9 +474,47 @@ class Renderer:
         """(h, w) float32 AO of the last *full-resolution* frame (what the CLI writes)."""
         return self.full.read_ao(which, algo=algo)
 
+    def read_image(self, view: str) -> np.ndarray | None:
+        """(h, w, 3) uint8 sRGB, row 0 = top, of a view as on screen (None if it is not yet):
+        a read-back of its texture, once per change (tests, the settled frame's mean)."""
+        if view in self._uploaded:
+            return self._uploaded[view]
+        tex = self.textures.get(view)
+        if tex is None:
+            return None
+        version = self.versions.get(view, 0)
+        cached = self._read_cache.get(view)
+        if cached is None or cached[0] != version:
+            w, h = tex.size
+            img = np.frombuffer(tex.read(), np.uint8).reshape(h, w, tex.components)
+            cached = self._read_cache[view] = (version, np.ascontiguousarray(img[::-1, :, :3]))
+        return cached[1]
+
+    def pixel(self, view: str, x: int, y: int) -> tuple[int, int, int] | None:
+        """The sRGB bytes of one texel of a view as on screen, (x, y) from the top left: a
+        one-pixel read of its framebuffer, repeated only when the pixel or the view changes."""
+        version = self.versions.get(view)
+        if version is None:
+            return None
+        key = (view, version, x, y)
+        if self._pixel_cache is not None and self._pixel_cache[0] == key:
+            return self._pixel_cache[1]
+        if view in self._uploaded:
+            rgb = tuple(int(c) for c in self._uploaded[view][y, x])
+        else:
+            tex = self.textures[view]
+            fbo = next(f for t, f in self._targets.values() if t is tex)
+            gy = tex.size[1] - 1 - y
+            data = fbo.read(viewport=(x, gy, 1, 1), components=3)
+            rgb = tuple(data[:3])
+            _screen(self.ctx)
+        self._pixel_cache = (key, rgb)
+        return rgb
+
     def mean(self, view: str) -> float | None:
-        """Mean pixel value in [0, 1] of a view as on screen (None if not composited yet)."""
-        img = self.images.get(view)
+        """Mean pixel value in [0, 1] of a view as on screen (None if not composited yet); it
+        reads the view back (once per change of the view)."""
+        img = self.read_image(view)
         return None if img is None else float(img.mean() / 255.0)
 
     # -- shaders on disk changed -----------------------------------------------------------
@@ -409,12 +545,58 @@ class Renderer:
         for p in (self.full, self.preview, self.warm):
             if p is not None:
                 p.release()
-        for t in self.textures.values():
-            t.release()
+        for key in list(self._targets):
+            self._release_target(key)
+        for view in list(self._uploaded):
+            self.drop(view)
         self.textures.clear()
         if self._own_programs:
             self.programs.release()
         _screen(self.ctx)
+
+
+class Transfers:
+    """Counts the image transfers between CPU and GPU that go through moderngl (reads of
+    textures, framebuffers and buffers; texture and buffer writes) while the ``with`` block
+    runs, from any thread: ``calls`` lists them by name. For tests: a steady GUI frame makes
+    none. (ImGui's own font and vertex uploads are not moderngl's and are not counted.)"""
+
+    METHODS = {
+        moderngl.Texture: ("read", "read_into", "write"),
+        moderngl.Framebuffer: ("read", "read_into"),
+        moderngl.Buffer: ("read", "read_into", "read_chunks", "read_chunks_into", "write"),
+    }
+
+    def __init__(self) -> None:
+        self.calls: list[str] = []
+        self.callers: list[str] = []  # "file:line function" of the code that made each call
+        self._saved: list[tuple] = []
+
+    def __enter__(self) -> Transfers:
+        for cls, names in self.METHODS.items():
+            for name in names:
+                original = cls.__dict__[name]
+                self._saved.append((cls, name, original))
+                setattr(cls, name, self._counted(f"{cls.__name__}.{name}", original))
+        return self
+
+    def _counted(self, label: str, original):
+        calls, callers = self.calls, self.callers
+
+        def counted(obj, *args, **kwargs):
+            calls.append(label)
+            frames = traceback.extract_stack(limit=4)[:-1]
+            callers.append(
+                " < ".join(f"{Path(f.filename).name}:{f.lineno} {f.name}" for f in frames[::-1])
+            )
+            return original(obj, *args, **kwargs)
+
+        return counted
+
+    def __exit__(self, *exc) -> None:
+        for cls, name, original in reversed(self._saved):
+            setattr(cls, name, original)
+        self._saved.clear()
 
 
 def _covers(have: tuple | None, want: tuple) -> bool:

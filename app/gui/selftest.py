@@ -78,8 +78,8 @@ class Script:
         ctx.item_click(f"//$FOCUSED/{item}")
         ctx.yield_()
 
-    def mean(self, view: str = "filtered") -> float:
-        m = self.app.renderer.mean(view)
+    def mean(self, ctx, view: str = "filtered") -> float:
+        m = self.on_gui(ctx, lambda: self.app.renderer.mean(view))  # a read-back: GUI thread
         assert m is not None, f"view {view} is not on screen"
         return m
 
@@ -120,7 +120,7 @@ class Script:
         self.settle(ctx)
         res["start"] = self.state()
         res["renderer"] = app.renderer_name
-        res["start_mean_filtered"] = self.mean()
+        res["start_mean_filtered"] = self.mean(ctx)
         res["start_ao"] = self.save_ao(ctx, "start")
         res["shot_start"] = self.shot(ctx, "start")
         if self.bench:
@@ -128,12 +128,15 @@ class Script:
         if self.bench_only:
             return
 
+        self.step("the views are GPU textures: no read-back or upload in steady frames")
+        self.gpu_views(ctx)
+
         self.step("drag the σ slider to the right")
         sigma0 = app.params.sigma
         ctx.item_drag_with_delta("//Parameters/###sigma", (45, 0))
         self.settle(ctx)
         res["sigma_before"], res["sigma_after"] = sigma0, app.params.sigma
-        res["mean_after_drag"] = self.mean()
+        res["mean_after_drag"] = self.mean(ctx)
         res["dirty_after_drag"] = app.doc.dirty
         res["shot_sigma"] = self.shot(ctx, "sigma_dragged")
 
@@ -152,7 +155,7 @@ class Script:
         self.settle(ctx)
         res["main_view"] = app.viewer.state.main
         res["layout"] = app.viewer.state.layout
-        res["mean_raw"] = self.mean("raw")
+        res["mean_raw"] = self.mean(ctx, "raw")
         res["shot_single_raw"] = self.shot(ctx, "single_raw")
         self.combo(ctx, "View", "Environment × filtered AO")
         ctx.item_click("//Views/###wipe")
@@ -183,7 +186,7 @@ class Script:
         t0 = time.time()
         while time.time() - t0 < SETTLE_TIMEOUT_S:
             snap = app.live.snapshot()
-            if snap is not None and snap.rays >= 4 and "reference" in app.renderer.images:
+            if snap is not None and snap.rays >= 4 and "reference" in app.renderer.textures:
                 break
             ctx.yield_()
         snap = app.live.snapshot()
@@ -195,7 +198,7 @@ class Script:
         self.combo(ctx, "B", "Error: Alchemy − reference")
         ctx.yield_(3)
         self.settle(ctx)
-        res["error_view"] = "error" in app.renderer.images
+        res["error_view"] = "error" in app.renderer.textures
         ctx.item_input_value("//Parameters/###s", 6)  # a cheaper variant: a second point
         self.settle(ctx)
         ctx.yield_(3)
@@ -310,6 +313,56 @@ class Script:
         res["messages"] = [m[:2] for m in app.messages]
         res["ok"] = True
 
+    def gpu_views(self, ctx, n: int = 20) -> None:
+        """Count moderngl's CPU↔GPU transfers during ``n`` still frames (the mouse resting on
+        a view: its pixel readout reads one texel once) and during ``n`` frames that each
+        change σ (a new preview each frame), and check that what ImGui draws are the
+        composite pass's own textures, holding the composite's image bit for bit."""
+        from app.gui.renderer import Transfers, image
+
+        app, res = self.app, self.results
+        box = ctx.item_info("//Views").rect_full
+        (x, y), (w, h) = app.viewer.rects["lit"]
+        ctx.mouse_move_to_pos((x + w / 3, y + h / 2))
+        t0 = time.time()
+        while not app.renderer.still and time.time() - t0 < SETTLE_TIMEOUT_S:
+            ctx.yield_()  # the status line's mean reads the still frame back once
+        ctx.yield_(3)
+        with Transfers() as still:
+            ctx.yield_(n)
+        res["still_frames_transfers"] = still.calls
+        res["still_frames_transfer_callers"] = still.callers
+        res["hover_text"] = app.viewer.hover_text
+        drawn = dict(app.viewer.drawn)
+        r = app.renderer
+        res["drawn_views"] = sorted(drawn)
+        res["drawn_are_gpu_views"] = {
+            v: glo == r.textures[v].glo and r.is_gpu_view(v) for v, glo in drawn.items()
+        }
+
+        def same_as_composite():
+            return {
+                v: bool(np.array_equal(r.read_image(v), image(r.shown, v)))
+                for v in app.viewer.state.primary()
+            }
+
+        res["gpu_view_is_the_composite"] = self.on_gui(ctx, same_as_composite)
+        ctx.mouse_move_to_pos((box.min.x - 200, box.min.y + 20))  # off the views
+        ctx.yield_(2)
+        sigma0 = app.params.sigma
+        first = len(app.frame_log)
+        with Transfers() as dragged:
+            for i in range(n):
+                app.call_soon(
+                    lambda i=i: app.edit(app.params.replace(sigma=sigma0 * (1 + 0.03 * i)), False)
+                )
+                ctx.yield_()
+        res["sigma_frames_transfers"] = dragged.calls
+        res["sigma_frames_transfer_callers"] = dragged.callers
+        res["sigma_frames_rendered"] = sum(1 for f in app.frame_log[first + 1 :] if f[2])
+        self.on_gui(ctx, lambda: app.doc.edit(app.params.replace(sigma=sigma0), final=False))
+        self.settle(ctx)
+
     def _drag(self, ctx, start: tuple[float, float], step: tuple[float, float], n: int = 60):
         """Hold the left button at ``start`` and move ``step`` px per move, ``n`` moves."""
         app = self.app
@@ -320,10 +373,30 @@ class Script:
         for i in range(n):
             ctx.mouse_teleport_to_pos((start[0] + step[0] * (i + 1), start[1] + step[1] * (i + 1)))
         frames = app.frame_log[first:]
-        previews = [h for h in list(app.pass_history)[history:] if h[0] == "preview"]
+        rendered = list(app.pass_history)[history:]
         ctx.mouse_up(0)
         self.settle(ctx)
-        return _drag_stats(frames, previews)
+        return _drag_stats(frames, rendered)
+
+    def _drag_each_frame(self, ctx, start, step, n: int = 60) -> dict:
+        """As :meth:`_drag`, one mouse move per frame (a hand on a mouse moves it every frame;
+        the test engine's own moves take two frames each)."""
+        app = self.app
+        no_yield = imgui.test_engine.TestOpFlags_.no_yield
+        ctx.mouse_move_to_pos(start)
+        ctx.mouse_down(0)
+        ctx.yield_(2)
+        first = len(app.frame_log)
+        history = len(app.pass_history)
+        for i in range(n):
+            pos = (start[0] + step[0] * (i + 1), start[1] + step[1] * (i + 1))
+            ctx.mouse_teleport_to_pos(pos, no_yield)
+            ctx.yield_()
+        frames = app.frame_log[first + 1 :]
+        rendered = list(app.pass_history)[history:]
+        ctx.mouse_up(0)
+        self.settle(ctx)
+        return _drag_stats(frames, rendered)
 
     def _each_frame(self, ctx, change, n: int = 40) -> dict:
         """Apply ``change(i)`` at the start of each of ``n`` frames (on the GUI thread)."""
@@ -333,10 +406,10 @@ class Script:
         for i in range(n):
             app.call_soon(change, i)
             ctx.yield_()
-        frames = [(f[0], True, f[2], f[3]) for f in app.frame_log[first + 1 :]]
-        previews = [h for h in list(app.pass_history)[history:] if h[0] == "preview"]
+        frames = [(f[0], True, *f[2:]) for f in app.frame_log[first + 1 :]]
+        rendered = list(app.pass_history)[history:]
         self.settle(ctx)
-        return _drag_stats(frames, previews)
+        return _drag_stats(frames, rendered)
 
     def bench_drag(self, ctx) -> None:
         """Frame times while the σ slider and the camera are dragged slowly, and when idle."""
@@ -346,6 +419,9 @@ class Script:
         y = (r.min.y + r.max.y) / 2
         x0 = r.min.x + (r.max.x - r.min.x) * 0.15
         slider = self._drag(ctx, (x0, y), (2, 0))
+        self.on_gui(ctx, lambda: app.doc.edit(app.doc.saved, final=True))
+        self.settle(ctx)
+        slider_each_frame = self._drag_each_frame(ctx, (x0, y), (2, 0))
         box = ctx.item_info("//Views").rect_full
         centre = ((box.min.x + box.max.x) / 2, (box.min.y + box.max.y) / 2)
         orbit = self._drag(ctx, centre, (3, 0))
@@ -369,6 +445,7 @@ class Script:
             "window": list(app.args.window),
             "preview_size": list(app.renderer.preview_size()),
             "slider_drag": slider,
+            "slider_drag_one_move_per_frame": slider_each_frame,
             "camera_drag": orbit,
             "sigma_change_every_frame": sigma_each_frame,
             "orbit_every_frame": orbit_each_frame,
@@ -382,30 +459,44 @@ class Script:
         self.settle(ctx)
 
 
-def _drag_stats(frames, previews) -> dict:
-    """Frames while interacting: the frame rate, and how often the view itself changed."""
+def _drag_stats(frames, history) -> dict:
+    """Frames while interacting (Studio.frame_log rows): the frame rate, how often the view
+    itself changed, at what size, and where a frame with a new view went: the passes, the
+    composite, the rest of the render call (uploads), the panels, and ImGui's drawing plus the
+    swap (the frame's remainder)."""
     during = [f for f in frames if f[1]]
     if not during:
         return {}
     ms = [f[0] for f in during]
     rendered = [f for f in during if f[2]]
-    return {
+    out = {
         "frames": len(during),
-        "frames_with_a_new_preview": len(rendered),
+        "frames_with_a_new_view": len(rendered),
+        "view_sizes": sorted({tuple(h[3]) for h in history}),
         "frame_median_ms": float(np.median(ms)),
         "fps": 1e3 / float(np.median(ms)),
         "frame_p90_ms": float(np.percentile(ms, 90)),
         "view_updates_per_s": len(rendered) / (sum(ms) / 1e3),
-        "preview_frame_median_ms": float(np.median([f[0] for f in rendered])) if rendered else None,
-        "preview_render_median_ms": float(np.median([f[3] for f in rendered]))
-        if rendered
-        else None,
-        "preview_passes_median_ms": _median_passes(previews),
+        "passes_median_ms": _median_passes(history),
     }
+    if rendered:
+        med = lambda i: float(np.median([f[i] for f in rendered]))  # noqa: E731
+        out["new_view_frame_median_ms"] = med(0)
+        out["new_view_frame_parts_median_ms"] = {
+            "render (passes + composite)": med(3),
+            "composite": med(4),
+            "panels": med(5),
+            "imgui drawing + swap": float(np.median([f[0] - f[3] - f[5] for f in rendered])),
+        }
+        out["composite_share_of_frame_time"] = sum(f[4] for f in rendered) / sum(
+            f[0] for f in rendered
+        )
+    return out
 
 
 def _median_passes(history) -> dict:
-    """Median ms per pass (and in total) over preview frames of the pass history."""
+    """Median ms per pass, of the composite, and of the passes in total over the frames of
+    the pass history (Studio.pass_history rows)."""
     if not history:
         return {}
     keys = dict.fromkeys(k for h in history for k in h[1])

@@ -89,7 +89,7 @@ class Studio:
         self.renderer_name = ""
         self.interacting = False
         self.frame_times: collections.deque = collections.deque(maxlen=2000)
-        self.frame_log: list[tuple[float, bool, str, float]] = []
+        self.frame_log: list[tuple[float, bool, str, float, float, float]] = []
         self.pass_history: collections.deque = collections.deque(maxlen=240)
         self.ready = False
         self.screenshot_path: Path | None = getattr(args, "screenshot", None)
@@ -308,9 +308,13 @@ class Studio:
         now = time.perf_counter()
         if self._last_frame:
             dt = (now - self._last_frame) * 1e3
-            # (frame ms, interacting, what it rendered, its render + upload ms) of the last frame
-            render_ms = self.frame_parts.get("render", 0.0)
-            self.frame_log.append((dt, self.interacting, self._did, render_ms))
+            # The last frame: (frame ms, interacting, what it rendered, its render ms (passes,
+            # composite, uploads), of which composite ms, the panels' ms)
+            fp = self.frame_parts
+            self.frame_log.append(
+                (dt, self.interacting, self._did)
+                + tuple(fp.get(k, 0.0) for k in ("render", "composite", "ui"))
+            )
             del self.frame_log[:-5000]
         self._last_frame = now
         self.frame_times.append(now)
@@ -324,9 +328,9 @@ class Studio:
                 self.camera(), self.params, views, self.interacting, algos_for(st.primary())
             )
             if self._did:
-                self.pass_history.append(
-                    (self._did, dict(self.renderer.stats.times_ms), self.renderer.stats.total_ms)
-                )
+                st = self.renderer.stats
+                times = {**st.times_ms, "composite": self.renderer.update_composite_ms}
+                self.pass_history.append((self._did, times, st.total_ms, st.size))
             if self.renderer.error and self.renderer.error != self.ui.last_render_error:
                 self.ui.last_render_error = self.renderer.error
                 self.error(self.renderer.error)
@@ -345,6 +349,7 @@ class Studio:
         # Where the frame's CPU time went (ms); ImGui's own drawing and the swap come after.
         self.frame_parts = {
             "render": (t_ui - t_render) * 1e3,
+            "composite": self.renderer.update_composite_ms if self.renderer is not None else 0.0,
             "ui": (t_warm - t_ui) * 1e3,
             "warm": (t_end - t_warm) * 1e3,
         }
@@ -382,7 +387,7 @@ class Studio:
             live.paused.set()
         else:
             live.paused.clear()
-        if not r.settled:
+        if not r.settled or self.interacting:
             return  # restart once the new frame is on screen at full resolution
         p = r.good_params
         key = (self.camera(), p.r, p.normals, p.depth, p.guard_band, r.size, id(self.scene))
@@ -405,12 +410,18 @@ class Studio:
         v.legends["error"] = live_reference.ERROR_LEGEND
         shown = (snap.version, r.frames_rendered["full"])
         if shown != self._ref_shown:
+            # CPU images, written when the reference or the frame changed, not per frame; the
+            # full frame's AO is read back once per full frame.
             r.upload("reference", live_reference.reference_image(snap))
-            estimate = r.read_ao("filtered")
+            if self._estimate is None or self._estimate[0] != (id(r), shown[1]):
+                self._estimate = ((id(r), shown[1]), r.read_ao("filtered"))
+            estimate = self._estimate[1]
             if "error" in wanted:
                 r.upload("error", live_reference.error_image(estimate, snap))
             self._ref_shown = shown
             self._speed_vs_accuracy(key, estimate, snap)
+
+    _estimate: tuple | None = None  # ((renderer, full frames), its filtered AO read back)
 
     def _speed_vs_accuracy(self, key: tuple, estimate, snap) -> None:
         """One point per parameter set tried on this frame: AO + filter ms at full size

@@ -6,6 +6,9 @@ Ctrl+wheel zooms into pixels (nearest filtering from 1:1 up, so noise and haloes
 texels), middle-drag moves the zoomed window. Keys while the mouse is over the views: W/A/S/D
 fly, Q/E down/up, Shift faster, F resets the camera to fit the scene. In the wipe, drag the
 split line. Every grid tile shares one zoom window, so the same texels sit side by side.
+
+The textures are the renderer's GL textures as they are (row 0 = bottom): uv here is image
+order, (0, 0) = top left, and :func:`_gl_uv` flips V where it meets ImGui.
 """
 
 from __future__ import annotations
@@ -126,12 +129,18 @@ class Viewer:
         self.legends: dict[str, str] = {}  # a line of text at the bottom of a view
         self._dragging_split = False
         self.hover_text = ""
+        self.drawn: dict[str, int] = {}  # view → GL name of the texture drawn this frame
+        self.rects: dict[str, tuple] = {}  # view → (min, size) on screen, this frame
 
     # -- drawing -------------------------------------------------------------------------
-    def draw(self, textures: dict[str, moderngl.Texture], images: dict, lod_info) -> Input:
-        """Draw the views into the rest of the current window; return the input for them."""
+    def draw(self, textures: dict[str, moderngl.Texture], pixel, lod_info) -> Input:
+        """Draw the views into the rest of the current window; return the input for them.
+
+        ``textures``: view → GL texture (row 0 = bottom); ``pixel(view, x, y)``: the sRGB
+        bytes of one texel, (x, y) from the top left, for the readout under the mouse."""
         st = self.state
         inp = Input()
+        self.drawn = {}
         avail = imgui.get_content_region_avail()
         origin = imgui.get_cursor_screen_pos()
         size = (max(avail.x, 16.0), max(avail.y, 16.0))
@@ -176,7 +185,7 @@ class Viewer:
             if st.layout == "single" and st.wipe and textures.get(st.wipe_b) is not None:
                 self._draw_wipe(dl, textures, v, pmin, psize, uv0, uv1, z)
             else:
-                dl.add_image(imgui.ImTextureRef(tex.glo), pmin, pmax, uv0, uv1)
+                self._image(dl, v, tex, pmin, pmax, uv0, uv1)
                 _label(dl, (pmin[0] + 4, pmin[1] + 4), self.titles.get(v, v))
             if v == "lod" and lod_info is not None:
                 _lod_key(dl, (pmin[0] + 4, pmax[1] - 24), *lod_info)
@@ -192,8 +201,15 @@ class Viewer:
             self._thumbnails(dl, textures, origin, size, main_h, inp)
         self._interact(inp, placed, hovered, active, main_h)
         inp.view_height_px = placed[0][2][1] if placed else main_h
-        self._hover_readout(placed, images)
+        self.rects = {v: (pmin, psize) for v, pmin, psize, _, _ in placed}
+        self._hover_readout(placed, pixel)
         return inp
+
+    def _image(self, dl, view: str, tex, pmin, pmax, uv0=(0.0, 0.0), uv1=(1.0, 1.0)) -> None:
+        """Draw a GL texture's image-order uv window into a rect (V flipped for GL rows)."""
+        a, b = _gl_uv(uv0, uv1)
+        dl.add_image(imgui.ImTextureRef(tex.glo), pmin, pmax, a, b)
+        self.drawn[view] = tex.glo
 
     def _draw_wipe(self, dl, textures, a, pmin, psize, uv0, uv1, z):
         st = self.state
@@ -203,8 +219,8 @@ class Viewer:
         xs = pmin[0] + psize[0] * st.split
         us = uv0[0] + (uv1[0] - uv0[0]) * st.split
         pmax = (pmin[0] + psize[0], pmin[1] + psize[1])
-        dl.add_image(imgui.ImTextureRef(ta.glo), pmin, (xs, pmax[1]), uv0, (us, uv1[1]))
-        dl.add_image(imgui.ImTextureRef(tb.glo), (xs, pmin[1]), pmax, (us, uv0[1]), uv1)
+        self._image(dl, a, ta, pmin, (xs, pmax[1]), uv0, (us, uv1[1]))
+        self._image(dl, b, tb, (xs, pmin[1]), pmax, (us, uv0[1]), uv1)
         dl.add_line((xs, pmin[1]), (xs, pmax[1]), imgui.IM_COL32(255, 210, 60, 255), 2.0)
         _label(dl, (pmin[0] + 4, pmin[1] + 4), f"A: {self.titles.get(a, a)}")
         tb_text = f"B: {self.titles.get(b, b)}"
@@ -241,11 +257,7 @@ class Viewer:
                 pmin, psize, fit = _fit(tex.size, (x, y), (w - 6, THUMB_H))
                 if v not in st.primary():
                     tex.filter = _filter(tex, fit)
-                dl.add_image(
-                    imgui.ImTextureRef(tex.glo),
-                    pmin,
-                    (pmin[0] + psize[0], pmin[1] + psize[1]),
-                )
+                self._image(dl, v, tex, pmin, (pmin[0] + psize[0], pmin[1] + psize[1]))
             dl.add_rect((x, y), (x + w - 6, y + THUMB_H), imgui.IM_COL32(90, 90, 100, 255))
             dl.push_clip_rect((x, y), (x + w - 6, y + THUMB_H), True)
             _label(dl, (x + 3, y + 3), self.titles.get(v, v), small=True)
@@ -327,8 +339,9 @@ class Viewer:
         hh = psize[1] / nz / tex.size[1]
         st.centre = (u - (fx - 0.5) * hw, w - (fy - 0.5) * hh)
 
-    def _hover_readout(self, placed, images) -> None:
-        """The view, pixel and value under the mouse, for the status line."""
+    def _hover_readout(self, placed, pixel) -> None:
+        """The view, pixel and value under the mouse, for the status line (one texel read,
+        only when the texel or the view changes: the renderer caches it)."""
         mouse = imgui.get_mouse_pos()
         self.hover_text = ""
         for v, pmin, psize, tex, fit in placed:
@@ -336,17 +349,23 @@ class Viewer:
                 pmin[0] <= mouse.x < pmin[0] + psize[0] and pmin[1] <= mouse.y < pmin[1] + psize[1]
             ):
                 continue
-            img = images.get(v)
-            if img is None:
-                return
+            w, h = tex.size
             uv0, uv1, _ = _uv_window(self.state, tex.size, psize, fit)
             fx, fy = (mouse.x - pmin[0]) / psize[0], (mouse.y - pmin[1]) / psize[1]
-            x = int((uv0[0] + (uv1[0] - uv0[0]) * fx) * img.shape[1])
-            y = int((uv0[1] + (uv1[1] - uv0[1]) * fy) * img.shape[0])
-            x, y = min(max(x, 0), img.shape[1] - 1), min(max(y, 0), img.shape[0] - 1)
-            r, g, b = (int(c) for c in img[y, x])
+            x = int((uv0[0] + (uv1[0] - uv0[0]) * fx) * w)
+            y = int((uv0[1] + (uv1[1] - uv0[1]) * fy) * h)
+            x, y = min(max(x, 0), w - 1), min(max(y, 0), h - 1)
+            rgb = pixel(v, x, y)
+            if rgb is None:
+                return
+            r, g, b = rgb
             self.hover_text = f"{self.titles.get(v, v)} px ({x}, {y}): rgb {r} {g} {b}"
             return
+
+
+def _gl_uv(uv0, uv1) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Image-order uv (v = 0 at the top) → a GL texture's (row 0 at the bottom)."""
+    return (uv0[0], 1.0 - uv0[1]), (uv1[0], 1.0 - uv1[1])
 
 
 def _filter(tex, magnification: float) -> tuple[int, int]:
