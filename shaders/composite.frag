@@ -32,6 +32,12 @@ const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
 #ifndef LOD_PALETTE
 #define LOD_PALETTE LOD_PALETTE_DEFAULT
 #endif
+// A view id compiles that view alone (app/passes/composite.py passes the view it draws): the
+// compiler then drops what the other views read and compute, 1.5–5× less work per pixel on
+// llvmpipe. −1 picks the view at run time from u_view.
+#ifndef STATIC_VIEW
+#define STATIC_VIEW -1
+#endif
 #include "lib/normal.glsl"
 
 uniform sampler2D t_ao_raw;        // A_raw: A before the filter, [0, 1]
@@ -39,7 +45,7 @@ uniform sampler2D t_ao_filtered;   // A: A after the bilateral filter, [0, 1]
 uniform sampler2D t_z;             // z: camera-space z (R32F), m; 0 for sky
 uniform sampler2D t_normal;        // n̂: camera-space unit normal, octahedral (lib/normal.glsl)
 uniform sampler2D t_spp;           // spp: samples taken per pixel, [0, s]
-uniform int u_view;                // view: one of the VIEW_* ids above
+uniform int u_view;                // view: one of the VIEW_* ids above (if STATIC_VIEW is −1)
 uniform ivec2 u_offset_px;         // (g, g): output pixel p reads p + g, px, ≥ 0 (0 for VIEW_FULL)
 uniform ivec2 u_full_size_px;      // W×H, size incl. guard band, px, ≥ 1
 uniform int u_crop_px;             // g, guard band for VIEW_FULL's crop rectangle, px, ≥ 0
@@ -74,6 +80,7 @@ vec3 lod_colour(float spp) {
 }
 
 void main() {
+    int view = STATIC_VIEW >= 0 ? STATIC_VIEW : u_view;
     ivec2 px = ivec2(gl_FragCoord.xy) + u_offset_px;
     bool sky = texelFetch(t_z, px, 0).r == 0.0;
     vec3 n_ws = normalize(u_camera_to_world * oct_decode(texelFetch(t_normal, px, 0).rg));
@@ -81,18 +88,18 @@ void main() {
     float a_f = texelFetch(t_ao_filtered, px, 0).r;
     vec3 env = u_albedo * environment(n_ws);
     vec3 c;
-    if (u_view == VIEW_RAW) {
+    if (view == VIEW_RAW) {
         c = vec3(a_raw);
-    } else if (u_view == VIEW_FILTERED) {
+    } else if (view == VIEW_FILTERED) {
         c = vec3(a_f);
-    } else if (u_view == VIEW_LOD) {
+    } else if (view == VIEW_LOD) {
         c = sky ? vec3(0.0) : lod_colour(texelFetch(t_spp, px, 0).r);
-    } else if (u_view == VIEW_ENV) {
+    } else if (view == VIEW_ENV) {
         c = sky ? u_background : env;
     } else {
         c = sky ? u_background : env * a_f;
     }
-    if (u_view == VIEW_FULL && u_crop_px > 0) {
+    if (view == VIEW_FULL && u_crop_px > 0) {
         // The crop rectangle: 2 px just outside the displayed region [g, size − g).
         ivec2 lo = ivec2(u_crop_px);
         ivec2 hi = u_full_size_px - ivec2(u_crop_px);  // exclusive

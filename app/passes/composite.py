@@ -95,7 +95,9 @@ class CompositePass:
         if target is not None and tuple(target.size) != size:
             raise ValueError(f"composite target {target.size}, the {view} view is {size}")
         fbo = target if target is not None else self._target(size)[1]
-        prog = self.programs.get("fullscreen.vert", "composite.frag", defines())
+        prog = self.programs.get(
+            "fullscreen.vert", "composite.frag", {**defines(), "STATIC_VIEW": VIEWS[view]}
+        )
         for unit, t in enumerate((ao_raw, ao_filtered, z, normal, spp)):
             t.use(unit)
         spb = samples_per_band(params["s"], params["max_bands"])
