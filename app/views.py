@@ -18,9 +18,22 @@ from app.passes import composite
 from app.passes.composite import VIEW_TITLES
 
 SHEET_VIEWS = ("env", "raw", "filtered", "lit")
-# The LOD legend's swatches (here and in the GUI): composite.LOD_PALETTE's values as 8-bit
-# numbers, rounded half up. They are not sRGB-encoded the way composite.frag shows the palette.
-LOD_PALETTE = [tuple(int(c * 255.0 + 0.5) for c in rgb) for rgb in composite.LOD_PALETTE]
+
+
+def srgb_bytes(rgb) -> tuple[int, ...]:
+    """Linear RGB in [0, 1] → the 8-bit sRGB numbers composite.frag writes for it (its
+    srgb_encode, then the RGBA8 target's rounding to the nearest of 255 steps)."""
+    out = []
+    for c in rgb:
+        c = min(max(float(c), 0.0), 1.0)
+        e = 12.92 * c if c < 0.0031308 else 1.055 * c ** (1.0 / 2.4) - 0.055
+        out.append(int(e * 255.0 + 0.5))
+    return tuple(out)
+
+
+# The LOD legend's swatches (here and in the GUI): composite.LOD_PALETTE's linear values as the
+# LOD view shows them, sRGB-encoded (band 1, linear (0.10, 0.30, 0.90), is (89, 149, 243)).
+LOD_PALETTE = [srgb_bytes(rgb) for rgb in composite.LOD_PALETTE]
 
 
 @functools.cache

@@ -488,6 +488,17 @@ def test_the_views_on_screen_are_the_gpu_composites_and_nothing_is_read_back(gui
     assert " px (" in gui["hover_text"] and "rgb" in gui["hover_text"]
 
 
+def test_the_lod_key_shows_the_colours_of_the_lod_view(gui):
+    shot = np.asarray(Image.open(gui["shot_lod"]).convert("RGB"))
+    swatches = gui["lod_swatches"]
+    key = {tuple(rgb) for _, _, rgb in swatches}
+    for x, y, rgb in swatches:
+        assert tuple(int(c) for c in shot[int(y), int(x)]) == tuple(rgb)  # as drawn
+    shown = {tuple(c) for c in gui["lod_view_colours"]}
+    assert len(shown - {(0, 0, 0)}) >= 1
+    assert shown <= key  # every colour in the view is in its key, black (0 samples) included
+
+
 def test_screenshots_show_the_window(gui):
     shots = sorted(Path(gui["out"]).glob("*.png"))
     assert len(shots) >= 10

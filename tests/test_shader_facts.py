@@ -71,7 +71,8 @@ def test_lod_palette_covers_every_band_and_the_legend_derives_from_it():
     assert len(views.LOD_PALETTE) == len(composite.LOD_PALETTE)
     for swatch, rgb in zip(views.LOD_PALETTE, composite.LOD_PALETTE, strict=True):
         assert all(isinstance(b, int) for b in swatch)
-        assert np.abs(np.array(swatch) - 255.0 * np.array(rgb)).max() <= 0.5
+        # the swatch is the colour the LOD view shows: the linear value, sRGB-encoded
+        assert np.abs(np.array(swatch) - 255.0 * srgb_encode(np.array(rgb))).max() <= 0.5
 
 
 def srgb_encode(c: np.ndarray) -> np.ndarray:

@@ -172,6 +172,9 @@ class Script:
         self.combo(ctx, "View", "Samples per pixel (shader LOD)")
         self.settle(ctx)
         res["shot_lod"] = self.shot(ctx, "lod")
+        res["lod_swatches"] = app.viewer.lod_swatches
+        lod = self.on_gui(ctx, lambda: app.renderer.read_image("lod"))
+        res["lod_view_colours"] = np.unique(lod.reshape(-1, 3), axis=0).tolist()
         self.combo(ctx, "View", "Full frame with guard band")
         self.settle(ctx)
         res["full_view_size"] = list(app.renderer.textures["full"].size)

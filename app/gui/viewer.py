@@ -131,6 +131,7 @@ class Viewer:
         self.hover_text = ""
         self.drawn: dict[str, int] = {}  # view → GL name of the texture drawn this frame
         self.rects: dict[str, tuple] = {}  # view → (min, size) on screen, this frame
+        self.lod_swatches: list[tuple[float, float, tuple[int, int, int]]] = []  # x, y, rgb
 
     # -- drawing -------------------------------------------------------------------------
     def draw(self, textures: dict[str, moderngl.Texture], pixel, lod_info) -> Input:
@@ -188,7 +189,7 @@ class Viewer:
                 self._image(dl, v, tex, pmin, pmax, uv0, uv1)
                 _label(dl, (pmin[0] + 4, pmin[1] + 4), self.titles.get(v, v))
             if v == "lod" and lod_info is not None:
-                _lod_key(dl, (pmin[0] + 4, pmax[1] - 24), *lod_info)
+                self.lod_swatches = _lod_key(dl, (pmin[0] + 4, pmax[1] - 24), *lod_info)
             wiped = st.layout == "single" and st.wipe and st.wipe_b in textures
             for name, right in ((v, False), (st.wipe_b if wiped else None, True)):
                 if name in self.legends:
@@ -388,17 +389,21 @@ def _label(dl, pos, text: str, small: bool = False) -> None:
     dl.add_text((pos[0] + pad, pos[1] + pad), imgui.IM_COL32(240, 240, 240, 255), text)
 
 
-def _lod_key(dl, pos, spb: int, bands: int, lod: bool, s: int) -> None:
+def _lod_key(dl, pos, spb: int, bands: int, lod: bool, s: int) -> list:
     """The samples-per-pixel key on the LOD view: black = 0, one colour per band count
-    (b bands take min(s, b·ceil(s/B)) samples)."""
+    (b bands take min(s, b·ceil(s/B)) samples), in the sRGB bytes the view shows
+    (app.views.LOD_PALETTE). Returns each swatch's centre and colour."""
     entries = [((0, 0, 0), "0")] if lod else []
     entries += [(LOD_PALETTE[b - 1], str(min(s, spb * b))) for b in range(1, bands + 1)]
     x, y = pos
     total = sum(imgui.calc_text_size(t).x + 24 for _, t in entries) + 8
     dl.add_rect_filled((x, y - 2), (x + total, y + 20), imgui.IM_COL32(20, 20, 24, 200), 3.0)
     x += 4
+    swatches = []
     for (r, g, b), text in entries:
         dl.add_rect_filled((x, y + 2), (x + 14, y + 16), imgui.IM_COL32(r, g, b, 255))
         dl.add_rect((x, y + 2), (x + 14, y + 16), imgui.IM_COL32(200, 200, 200, 255))
         dl.add_text((x + 18, y + 1), imgui.IM_COL32(240, 240, 240, 255), text)
+        swatches.append((x + 7, y + 9, (r, g, b)))
         x += imgui.calc_text_size(text).x + 24
+    return swatches
