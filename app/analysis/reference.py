@@ -590,9 +590,10 @@ def cache_dir() -> Path:
     return base / "aostudio" / "reference"
 
 
-def _key(scene, position, normal, view, proj, ref: Reference, rays: int) -> str:
-    h = hashlib.sha1()
-    meta = {
+def key_fields(scene, view, proj, ref: Reference, rays: int) -> dict:
+    """What a cached truth depends on besides the G-buffer: the scene, the camera, the rays and
+    the sampler (the depth-buffer truth's key adds its own fields to these)."""
+    return {
         "sampler": SAMPLER_VERSION,
         "scene": scene.content_hash(),
         "size": list(ref.shape),
@@ -606,10 +607,19 @@ def _key(scene, position, normal, view, proj, ref: Reference, rays: int) -> str:
         "epsilon": repr(ref.epsilon),
         "normals": ref.normals,
     }
+
+
+def digest(meta: dict, position: np.ndarray, normal: np.ndarray) -> str:
+    """The cache key: a hash of ``meta`` and the G-buffer it was traced from."""
+    h = hashlib.sha1()
     h.update(json.dumps(meta, sort_keys=True).encode())
     h.update(np.ascontiguousarray(position, np.float32).tobytes())
     h.update(np.ascontiguousarray(normal, np.float32).tobytes())
     return h.hexdigest()
+
+
+def _key(scene, position, normal, view, proj, ref: Reference, rays: int) -> str:
+    return digest(key_fields(scene, view, proj, ref, rays), position, normal)
 
 
 def compute(

@@ -48,8 +48,6 @@ the guard, T, the step cap and :data:`SCREEN_VERSION`.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import sys
 import warnings
@@ -315,31 +313,16 @@ def _crop(a: np.ndarray, guard: int) -> np.ndarray:
 
 
 def _key(scene, position, normal, guard, view, proj, ref, field: HeightField, rays) -> str:
-    h = hashlib.sha1()
     meta = {
+        **reference.key_fields(scene, view, proj, ref, rays),
         "kind": "screen_truth",
         "version": SCREEN_VERSION,
-        "sampler": reference.SAMPLER_VERSION,
-        "scene": scene.content_hash(),
-        "size": list(ref.shape),
         "full_size": list(position.shape[:2]),
         "guard": int(guard),
-        "view": np.asarray(view, np.float64).round(12).tolist(),
-        "proj": np.asarray(proj, np.float64).round(12).tolist(),
-        "r": repr(ref.r),
-        "weighting": ref.weighting,
-        "u": repr(ref.u),
-        "rays": int(rays),
-        "seed": ref.seed,
-        "epsilon": repr(ref.epsilon),
-        "normals": ref.normals,
         "thickness": repr(field.thickness),
         "max_steps": field.max_steps,
     }
-    h.update(json.dumps(meta, sort_keys=True).encode())
-    h.update(np.ascontiguousarray(position, np.float32).tobytes())
-    h.update(np.ascontiguousarray(normal, np.float32).tobytes())
-    return h.hexdigest()
+    return reference.digest(meta, position, normal)
 
 
 def compute(
