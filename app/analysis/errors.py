@@ -59,7 +59,9 @@ __all__ = [
     "MethodErrors",
     "converged_estimate",
     "converged_params",
+    "converged_steps",
     "decompose",
+    "method_errors",
     "picture",
     "summary",
     "table",
@@ -99,27 +101,42 @@ def converged_params(params, algo: str):
     return params.replace(**{name: lookup(name).hi for name in entry.samples})
 
 
+def converged_steps(pipe, camera, algo: str, rotations: int = ROTATIONS):
+    """:func:`converged_estimate` one frame at a time: a generator that renders one rotation
+    per ``next()`` and yields how many are done; its return value (``StopIteration.value``)
+    is (C, stderr). The pipeline holds the shipped parameters between frames, so a caller
+    (the GUI, one frame per redraw) may stop at any point."""
+    if int(rotations) < 2:
+        raise ValueError(f"errors: rotations = {rotations}: must be >= 2")
+    shipped = pipe.params
+    converged = converged_params(shipped, algo)
+    halves = [None, None]
+    for k, phi in enumerate(rotation_offsets(rotations)):
+        pipe.set_params(converged)
+        try:
+            pipe.render(camera, algos=(algo,), reuse_gbuffer=True, rotation=float(phi))
+            a = pipe.read_ao("raw", algo=algo).astype(np.float64)
+        finally:
+            pipe.set_params(shipped)
+        halves[k % 2] = a if halves[k % 2] is None else halves[k % 2] + a
+        yield k + 1
+    n_even, n_odd = (rotations + 1) // 2, rotations // 2
+    mean = (halves[0] + halves[1]) / rotations
+    stderr = 0.5 * np.abs(halves[0] / n_even - halves[1] / n_odd)
+    return mean, stderr
+
+
 def converged_estimate(pipe, camera, algo: str, rotations: int = ROTATIONS):
     """(C, stderr): ``algo``'s unfiltered estimate at :func:`converged_params`, averaged over
     ``rotations`` frames (:func:`rotation_offsets`), (h, w) float64 each; stderr is half the
     difference of the even and odd frames' means. The pipeline's parameters are restored; its
     targets then hold the last of these frames."""
-    if int(rotations) < 2:
-        raise ValueError(f"errors: rotations = {rotations}: must be >= 2")
-    shipped = pipe.params
-    pipe.set_params(converged_params(shipped, algo))
-    try:
-        halves = [None, None]
-        for k, phi in enumerate(rotation_offsets(rotations)):
-            pipe.render(camera, algos=(algo,), reuse_gbuffer=True, rotation=float(phi))
-            a = pipe.read_ao("raw", algo=algo).astype(np.float64)
-            halves[k % 2] = a if halves[k % 2] is None else halves[k % 2] + a
-    finally:
-        pipe.set_params(shipped)
-    n_even, n_odd = (rotations + 1) // 2, rotations // 2
-    mean = (halves[0] + halves[1]) / rotations
-    stderr = 0.5 * np.abs(halves[0] / n_even - halves[1] / n_odd)
-    return mean, stderr
+    steps = converged_steps(pipe, camera, algo, rotations)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
 
 
 @dataclass
@@ -168,6 +185,28 @@ def _stats(part: np.ndarray, total: np.ndarray, mask: np.ndarray) -> dict:
         "p99": metrics.p99_abs_error(part, zero, mask),
         "share": float(np.mean(e * t) / mse) if mse > 0 else 0.0,
     }
+
+
+def method_errors(
+    algo: str, W, S, C, C_se, R, F, mask: np.ndarray, seconds: float = 0.0
+) -> MethodErrors:
+    """One method's :data:`PARTS` and their stats from its images (see the module's doc):
+    the world truth W, the depth-buffer truth S (both of ``algo``'s truth falloff), the
+    converged estimate C with its stderr, the raw R and filtered F AO, (h, w) each, and the
+    scene pixels ``mask``. :func:`decompose` calls it; so does the GUI's panel."""
+    W, S, C, R, F = (np.asarray(x, np.float64) for x in (W, S, C, R, F))
+    m = MethodErrors(algo, REGISTRY[algo].truth, W, S, C, R, F, np.asarray(C_se), seconds)
+    m.maps = {
+        "total": F - W,
+        "screen_space": S - W,
+        "estimator": C - S,
+        "noise": R - C,
+        "filter": F - R,
+    }
+    m.stats = {k: _stats(v, m.maps["total"], mask) for k, v in m.maps.items()}
+    for name, (p, q) in COMBINED.items():
+        m.stats[name] = _stats(m.maps[p] + m.maps[q], m.maps["total"], mask)
+    return m
 
 
 def decompose(
@@ -222,19 +261,7 @@ def decompose(
         W = world[f].get(truth)[0].astype(np.float64)
         S = screen[f].get(truth)[0].astype(np.float64)
         C, C_se, secs = converged[a]
-        R, F = raw[a], filtered[a]
-        m = MethodErrors(a, truth, W, S, C, R, F, C_se, secs)
-        m.maps = {
-            "total": F - W,
-            "screen_space": S - W,
-            "estimator": C - S,
-            "noise": R - C,
-            "filter": F - R,
-        }
-        m.stats = {k: _stats(v, m.maps["total"], mask) for k, v in m.maps.items()}
-        for name, (p, q) in COMBINED.items():
-            m.stats[name] = _stats(m.maps[p] + m.maps[q], m.maps["total"], mask)
-        methods[a] = m
+        methods[a] = method_errors(a, W, S, C, C_se, raw[a], filtered[a], mask, secs)
     seconds["converged"] = float(sum(c[2] for c in converged.values()))
     return Decomposition(methods, mask, r, T, int(rays), int(rotations), world, screen, seconds)
 

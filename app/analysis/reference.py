@@ -640,10 +640,13 @@ def compute(
     threads: int = 2,
     cache: bool = True,
     progress: bool | None = None,
+    each_pass: Callable[[int, int], None] | None = None,
 ) -> ReferenceResult:
     """The reference at ``rays`` rays per pixel (see :class:`Reference` for the arguments),
     loaded from the cache when it is there, else traced in passes of ``pass_rays`` with a
-    progress bar on stderr (``progress``: default when stderr is a terminal) and saved."""
+    progress bar on stderr (``progress``: default when stderr is a terminal) and saved.
+    ``each_pass(rays_done, rays)`` is called on the calling thread after every pass; an
+    exception it raises stops the trace there (nothing is saved)."""
     if int(rays) < 1:
         raise ValueError(f"reference: rays = {rays}: must be >= 1 ray per pixel")
 
@@ -690,9 +693,13 @@ def compute(
         dynamic_ncols=True,
     )
     pass_rays = max(1, int(pass_rays))
-    while ref.rays_done < rays:
-        ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
-    bar.close()
+    try:
+        while ref.rays_done < rays:
+            ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
+            if each_pass is not None:
+                each_pass(ref.rays_done, int(rays))
+    finally:
+        bar.close()
     if path is not None:
         _save(path, ref, ref.trace_seconds)
     return _result(ref, ref.trace_seconds, False, path)

@@ -51,6 +51,7 @@ from __future__ import annotations
 import math
 import sys
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -346,6 +347,7 @@ def compute(
     threads: int = 2,
     cache: bool = True,
     progress: bool | None = None,
+    each_pass: Callable[[int, int], None] | None = None,
 ) -> ScreenTruthResult:
     """The depth-buffer truth at ``rays`` rays per pixel of the frame's visible pixels.
 
@@ -353,7 +355,8 @@ def compute(
     (``Pipeline.read_gbuffer(crop=False)``); ``guard``: its width in px; the origins are the
     inner pixels, exactly the world reference's. ``thickness``: T (m, default
     :func:`default_thickness`). The rest as :func:`reference.compute`. Loaded from the cache
-    when there, else marched in passes of ``pass_rays`` (progress bar on stderr) and saved."""
+    when there, else marched in passes of ``pass_rays`` (progress bar on stderr) and saved;
+    ``each_pass`` as for :func:`reference.compute`."""
     if int(rays) < 1:
         raise ValueError(f"screen truth: rays = {rays}: must be >= 1 ray per pixel")
     position = np.asarray(position)
@@ -420,9 +423,13 @@ def compute(
         dynamic_ncols=True,
     )
     pass_rays = max(1, int(pass_rays))
-    while ref.rays_done < rays:
-        ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
-    bar.close()
+    try:
+        while ref.rays_done < rays:
+            ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
+            if each_pass is not None:
+                each_pass(ref.rays_done, int(rays))
+    finally:
+        bar.close()
     if path is not None:
         reference._save(path, ref, ref.trace_seconds)  # atomic, as the world reference's
     return _result(ref, field, ref.trace_seconds, False, path)
