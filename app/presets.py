@@ -194,7 +194,7 @@ DERIVED: tuple[Derived, ...] = (
             "maxItems": BY_NAME["filter_radius"].hi + 1,
             "items": {"type": "number", "minimum": 0, "maximum": 1},
         },
-        "Normalised spatial weights g_s(t), t = 0..R (the uniform array u_gauss[R + 1]).",
+        "Normalised spatial weights g_s(t), t = 0..R (the define FILTER_GAUSS, float[R + 1]).",
     ),
 )
 DERIVED_BY_NAME = {d.name: d for d in DERIVED}

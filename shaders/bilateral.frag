@@ -28,6 +28,14 @@
 #ifndef FETCH_ONLY
 #define FETCH_ONLY 0
 #endif
+// FILTER_GAUSS: g_s(t), t = 0..R, the Gaussian weights (they sum to 1 over both sides;
+// app/derived.py gauss_weights is their home and app/passes/bilateral.py passes them in). A
+// constant array, not a uniform one: llvmpipe reads a uniform array at a loop index with a
+// gather on every tap (1.38x the IO floor against 1.20x as a constant, measured at 1280x720).
+// This default is R = 6's (tests/test_shader_facts.py checks it).
+#ifndef FILTER_GAUSS
+#define FILTER_GAUSS float[](0.1112202, 0.107798314, 0.0981514821, 0.0839534116, 0.0674584614, 0.0509203181, 0.0361079124)
+#endif
 
 uniform sampler2D t_ao;             // (a, z): A to filter, [0, 1], and camera-space z, m (0 sky)
 uniform sampler2D t_normal;         // n̂: camera-space unit normal, octahedral (lib/normal.glsl)
@@ -36,7 +44,6 @@ uniform vec4 u_ray;                 // pixel ray of position_from_z (lib/depth.g
 uniform ivec2 u_axis;               // e, the axis: (1, 0) horizontal or (0, 1) vertical
 uniform int u_step;                 // h, px between taps, [1, 4]
 uniform float u_edge_sharpness;     // E, edge sharpness, [0, 100]
-uniform float u_gauss[FILTER_RADIUS + 1];  // g_s(t), t = 0..R: Gaussian weights, sum to 1
 
 out vec2 o_ao;  // (filtered A, z passed through)
 
@@ -78,8 +85,9 @@ void main() {
     float a = k * dot(n_C, ray_C);
     float b = k * dot(n_C.xy, u_ray.xy * vec2(dq));
     float c = z_C * a;  // 100·E·n̂_C·C/d_C
-    float sum = u_gauss[0] * az0.x;
-    float wsum = u_gauss[0];
+    const float GAUSS[FILTER_RADIUS + 1] = FILTER_GAUSS;
+    float sum = GAUSS[0] * az0.x;
+    float wsum = GAUSS[0];
     for (int t = -FILTER_RADIUS; t <= FILTER_RADIUS; ++t) {
         if (t == 0 || off_line(p_axis + t * u_step, length_axis)) {
             continue;
@@ -89,7 +97,7 @@ void main() {
         // and a NaN normal (or E = 0 times an infinite distance) must give weight 0. Sky
         // (z = 0), NaN and +Inf fail z < 0; a tap at −Inf gets w_d = −Inf or NaN.
         float w_d = 1.0 - abs(az.y * (a + float(t) * b) - c);
-        float w = (az.y < 0.0 && w_d > 0.0) ? u_gauss[abs(t)] * w_d : 0.0;
+        float w = (az.y < 0.0 && w_d > 0.0) ? GAUSS[abs(t)] * w_d : 0.0;
 #if FILTER_NORMALS
         vec3 n_t = oct_decode(texelFetch(t_normal, px + t * dq, 0).rg);
         float w_n = 1.0 - u_edge_sharpness * (1.0 - dot(n_t, n_C));

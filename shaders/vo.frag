@@ -17,6 +17,13 @@
 #define VO_SAMPLES 12
 #endif
 #define VO_HALF (VO_SAMPLES / 2)
+// VO_DISK: the unit-disk points u_i, i < VO_HALF (app/passes/vo.py disk_samples is their home
+// and passes them in): a constant array, as bilateral.frag's weights are, since llvmpipe reads
+// a uniform array at a loop index with a gather per tap. This default is VO_SAMPLES = 12's
+// (tests/test_shader_facts.py checks it).
+#ifndef VO_DISK
+#define VO_DISK vec2[](vec2(0.28867512941360474, 0.0), vec2(-0.1811874508857727, 0.4660162031650543), vec2(0.4759695529937744, 0.4360271096229553), vec2(-0.6849291920661926, 0.33794280886650085), vec2(0.0757128968834877, 0.8627094030380249), vec2(0.9192684888839722, 0.2676044702529907))
+#endif
 // FETCH_ONLY: 1 = the IO floor (aostudio bench --floor): the same fetches at the same taps
 // and the same writes, with the line integrals left out (the output is not AO).
 #ifndef FETCH_ONLY
@@ -33,7 +40,6 @@ uniform float u_lambda;           // λ, normal offset of the sphere's centre, �
 uniform float u_contrast;         // c, strength: A = 1 − c·(VO − VO_p)/(1 − VO_p), [0, 10]
 uniform bool u_pairs;             // pairs: an invalid sample's pair counts as plane, on/off
 uniform float u_rotation;         // φ₀: a frame's offset added to every pixel's φ, rad, [0, 2π); 0 = none
-uniform vec2 u_disk[VO_HALF];     // u_i, unit-disk points, one per pair (−u_i the other), |u_i| ≤ 1
 
 layout(location = 0) out vec2 o_ao;
 layout(location = 1) out float o_spp;
@@ -81,9 +87,10 @@ void main() {
     float occupied = 0.0;
     float occupied_plane = 0.0;
     float total = 0.0;
+    const vec2 DISK[VO_HALF] = VO_DISK;  // u_i, one per pair (−u_i the other), |u_i| ≤ 1
     for (int i = 0; i < VO_HALF; ++i) {
-        vec2 u = vec2(cos_phi * u_disk[i].x - sin_phi * u_disk[i].y,
-                      sin_phi * u_disk[i].x + cos_phi * u_disk[i].y);
+        vec2 u = vec2(cos_phi * DISK[i].x - sin_phi * DISK[i].y,
+                      sin_phi * DISK[i].x + cos_phi * DISK[i].y);
         vec3 offset_vs = vec3(u_R * u, 0.0);
         vec4 a = tap(offset_vs, Ce, C, n_C, size);
         vec4 b = tap(-offset_vs, Ce, C, n_C, size);

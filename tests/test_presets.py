@@ -190,6 +190,7 @@ def shader_inputs(doc, width, height, fov_y_deg):
             "K_IS_ONE": int(float(ao["k"]) == 1.0),
             "FILTER_RADIUS": flt["filter_radius"],
             "FILTER_NORMALS": int(flt["filter_normals"]),
+            "FILTER_GAUSS": "float[](" + ", ".join(map(repr, der["filter_gauss"])) + ")",
         },
         "alchemy": {
             "u_size_px": full,
@@ -216,7 +217,6 @@ def shader_inputs(doc, width, height, fov_y_deg):
             "u_size_px": full,
             "u_step": int(flt["filter_step"]),
             "u_edge_sharpness": float(flt["edge_sharpness"]),
-            "u_gauss": [float(w) for w in der["filter_gauss"]],
         },
     }
 

@@ -206,3 +206,43 @@ def test_gbuffer_stores_z_and_the_normal_the_shaders_rebuild(make_pipeline):
     assert np.abs(world[:, 1]).max() < 1e-6 * np.abs(pos[..., 2][geo]).max() * 10
     n_world = nrm[..., :3][geo] @ inv[:3, :3].T
     assert np.abs(n_world - [0, 1, 0]).max() < 6e-5
+
+
+# --- tables passed in as constant arrays: app/derived.py and app/passes/vo.py are their homes --
+
+
+def numbers(glsl: str) -> list[float]:
+    return [float(x) for x in re.findall(r"[-+]?\d+\.\d*(?:[eE][-+]?\d+)?", glsl)]
+
+
+def test_filter_gauss_default_is_the_default_radius_weights():
+    from app.derived import gauss_weights
+
+    defaults = in_file_defaults("bilateral.frag")
+    radius = int(defaults["FILTER_RADIUS"])
+    assert numbers(defaults["FILTER_GAUSS"]) == gauss_weights(radius)
+    assert "u_gauss" not in text("bilateral.frag")  # one home: no uniform copy beside it
+
+
+def test_vo_disk_default_is_the_default_count_disk():
+    from app.passes.vo import disk_samples
+
+    defaults = in_file_defaults("vo.frag")
+    disk = disk_samples(int(defaults["VO_SAMPLES"]))
+    got = np.array(numbers(defaults["VO_DISK"]), np.float32).reshape(-1, 2)
+    assert np.array_equal(got, disk)  # the float32 values, written exactly
+    assert "u_disk" not in text("vo.frag")
+
+
+@pytest.mark.parametrize("radius", [0, 1, 3, 6, 8])
+def test_bilateral_defines_carry_the_weights_of_their_radius(radius, ctx):
+    from app.derived import gauss_weights
+    from app.gl.programs import ProgramCache
+    from app.params import Params
+    from app.passes import bilateral
+
+    defs = bilateral.defines(Params().replace(filter_radius=radius))
+    assert numbers(defs["FILTER_GAUSS"]) == gauss_weights(radius)
+    src = shader_source.load("bilateral.frag", defs)  # every name accepted
+    assert f"#define FILTER_GAUSS {defs['FILTER_GAUSS']}" in src.text
+    ProgramCache(ctx).get("fullscreen.vert", "bilateral.frag", defs)  # and it compiles

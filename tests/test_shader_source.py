@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 
+import numpy as np
 import pytest
 
 from app.gl import shader_source
@@ -166,3 +167,14 @@ def test_compile_error_names_the_file(ctx, tmp_path):
     cache = ProgramCache(ctx, root=tmp_path)
     with pytest.raises(ShaderCompileError, match=r"bad\.frag:4"):
         cache.get("fullscreen.vert", "bad.frag")
+
+
+def test_array_literal_types_from_the_values():
+    assert shader_source.array_literal([1, 0.5, 2e-9]) == "float[](1.0, 0.5, 2e-09)"
+    pairs = shader_source.array_literal([(1, 2), (0.25, -3)])
+    assert pairs == "vec2[](vec2(1.0, 2.0), vec2(0.25, -3.0))"
+    rows = shader_source.array_literal(np.eye(4, dtype=np.float32)[:2])
+    assert rows == "vec4[](vec4(1.0, 0.0, 0.0, 0.0), vec4(0.0, 1.0, 0.0, 0.0))"
+    for bad in ([], [(1, 2), (3,)], [(1,)], [(1, 2, 3, 4, 5)]):
+        with pytest.raises(ValueError):
+            shader_source.array_literal(bad)

@@ -54,13 +54,30 @@ def _format_define(value) -> str:
     return str(value)
 
 
-def vec3_array(rows) -> str:
-    """GLSL text of a ``vec3[](…)`` constructor, for a define that carries a table of colours
-    (or any rows of three numbers); the size comes from the rows."""
+def array_literal(values) -> str:
+    """GLSL text of an array constructor, for a define that carries a table the shader indexes
+    in a loop (the Gaussian weights, the VO disk, the LOD palette): ``float[](…)`` from numbers,
+    ``vecN[](…)`` from rows of N numbers. The size comes from the values. (Why not a uniform
+    array: llvmpipe gathers one at a loop index on every iteration; see bilateral.frag.)"""
+    rows = [list(r) if hasattr(r, "__len__") else r for r in values]
+    if not rows:
+        raise ValueError("an empty GLSL array has no type")
+    if all(not isinstance(r, list) for r in rows):
+        return "float[](" + ", ".join(_format_define(float(x)) for x in rows) + ")"
+    n = len(rows[0])
+    if not 2 <= n <= 4 or any(not isinstance(r, list) or len(r) != n for r in rows):
+        raise ValueError(f"rows of 2, 3 or 4 numbers make a vecN array; got {values!r}")
     items = ", ".join(
-        "vec3(" + ", ".join(_format_define(float(x)) for x in row) + ")" for row in rows
+        f"vec{n}(" + ", ".join(_format_define(float(x)) for x in row) + ")" for row in rows
     )
-    return f"vec3[]({items})"
+    return f"vec{n}[]({items})"
+
+
+def vec3_array(rows) -> str:
+    """GLSL text of a ``vec3[](…)`` constructor (see :func:`array_literal`)."""
+    if any(len(r) != 3 for r in rows):
+        raise ValueError(f"vec3 rows need three numbers each; got {rows!r}")
+    return array_literal(rows)
 
 
 def load(

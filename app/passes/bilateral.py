@@ -7,15 +7,18 @@ import numpy as np
 
 from app.derived import gauss_weights
 from app.gl.programs import ProgramCache
+from app.gl.shader_source import array_literal
 from app.passes.camera_space import pixel_ray
 from app.passes.targets import FullscreenPass, float_texture
 
 
 def defines(params) -> dict:
-    """FILTER_RADIUS and FILTER_NORMALS (w_n: a define, see its table entry)."""
+    """FILTER_RADIUS, FILTER_NORMALS (w_n: a define, see its table entry) and FILTER_GAUSS,
+    the weights g_s(t) of that radius (a constant array: see shader_source.array_literal)."""
     return {
         "FILTER_RADIUS": params["filter_radius"],
         "FILTER_NORMALS": int(bool(params["filter_normals"])),
+        "FILTER_GAUSS": array_literal(gauss_weights(params["filter_radius"])),
     }
 
 
@@ -26,7 +29,6 @@ def uniforms(params, size, axis, proj_info) -> dict:
         "u_axis": axis,
         "u_step": int(params["filter_step"]),
         "u_edge_sharpness": float(params["edge_sharpness"]),
-        "u_gauss": gauss_weights(params["filter_radius"]),
     }
 
 

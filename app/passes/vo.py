@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from app.gl.shader_source import array_literal
 from app.passes.camera_space import pixel_ray
 from app.passes.targets import AOPass
 
@@ -32,7 +33,12 @@ def disk_samples(n: int) -> np.ndarray:
 
 
 def defines(params) -> dict:
-    return {"VO_SAMPLES": params["vo_samples"]}
+    """VO_SAMPLES, and VO_DISK: the disk points of that count (a constant array, see
+    shader_source.array_literal)."""
+    return {
+        "VO_SAMPLES": params["vo_samples"],
+        "VO_DISK": array_literal(disk_samples(params["vo_samples"])),
+    }
 
 
 def uniforms(params, size: tuple[int, int], proj_info, rotation: float = 0.0) -> dict:
@@ -46,7 +52,6 @@ def uniforms(params, size: tuple[int, int], proj_info, rotation: float = 0.0) ->
         "u_contrast": float(params["vo_contrast"]),
         "u_pairs": bool(params["vo_pairs"]),
         "u_rotation": float(rotation),  # φ₀ (rad): a frame's offset (Pipeline.render)
-        "u_disk": disk_samples(params["vo_samples"]),
     }
 
 
