@@ -299,6 +299,7 @@ TABLE: tuple[Param, ...] = (
         label="Radius cut-off",
         unit="",
         default=False,
+        kind="define",
         type=bool,
         group="engine",
         doc="Multiply each sample by H(r − ‖v‖), the earlier form of the estimator.",

@@ -8,7 +8,6 @@
 // samples are taken, n̂ (1, octahedral) and one z per tap (n); written: (A, z) (2) and the
 // samples taken (1). Every point is rebuilt from its pixel and z (lib/depth.glsl).
 #include "lib/depth.glsl"
-#include "lib/finite.glsl"
 #include "lib/frame.glsl"
 #include "lib/noise.glsl"
 #include "lib/normal.glsl"
@@ -19,6 +18,8 @@
 // LOD: 1 = bands chosen per pixel from r′, 0 = every pixel takes s samples.
 // K_IS_ONE: 1 when k = 1 (the talk's default), set by app/passes/alchemy.py: pow(x, 1) is x,
 // and llvmpipe evaluates both sides of a uniform branch, so the variant leaves the pow out.
+// RADIUS_CUTOFF: 1 = multiply each term by H(r − ‖v‖) (the earlier form); a define for the
+// same reason as K_IS_ONE (a uniform switch would cost its compare on every tap regardless).
 // FETCH_ONLY: 1 = the IO floor (aostudio bench --floor): the same fetches at the same taps
 // and the same writes, with the estimator's arithmetic left out (the output is not AO).
 #ifndef SAMPLES
@@ -32,6 +33,9 @@
 #endif
 #ifndef K_IS_ONE
 #define K_IS_ONE 0
+#endif
+#ifndef RADIUS_CUTOFF
+#define RADIUS_CUTOFF 0
 #endif
 #ifndef FETCH_ONLY
 #define FETCH_ONLY 0
@@ -48,7 +52,6 @@ uniform float u_k;                // k, contrast exponent, [0.01, 100]
 uniform float u_beta;             // β, bias as a fraction of the depth d, × d, [0, 1]
 uniform float u_epsilon;          // ε, divide-by-zero guard, m², [0, 10¹²]
 uniform float u_r;                // r, world-space radius, m, (0, 10⁶]
-uniform bool u_radius_cutoff;     // H(r − ‖v‖): multiply each term by it, on/off
 uniform float u_proj_scale;       // proj_scale, px per m at unit distance: H/(2 tan(fovy/2)), > 0
 uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px, ≥ 0
 uniform float u_r_full_px;        // r′_full: all B bands from here (LOD), px, ≥ 1
@@ -96,7 +99,7 @@ void main() {
     vec3 n_C = oct_decode(texelFetch(t_normal, px, 0).rg);
     vec3 C = position_from_z(gl_FragCoord.xy, z_C, u_ray);
     float bias = z_C * u_beta;                                 // z_C·β = −β·d
-    float cut2 = u_radius_cutoff ? u_r * u_r : FINITE_MAX;     // H(r − ‖v‖), or none
+    float r2 = u_r * u_r;                                      // H(r − ‖v‖) with RADIUS_CUTOFF
     float sum = 0.0;
 #endif
     for (int i = 0; i < SAMPLES; ++i) {
@@ -113,9 +116,13 @@ void main() {
 #if FETCH_ONLY
         sum += z;
 #else
-        float term = alchemy_term(position_from_z(q + 0.5, z, u_ray) - C, n_C, bias, u_epsilon,
-                                  cut2);
-        sum += z != 0.0 ? term : 0.0;  // a sky tap adds nothing
+        vec3 v = position_from_z(q + 0.5, z, u_ray) - C;
+#if RADIUS_CUTOFF
+        bool keep = z != 0.0 && dot(v, v) < r2;
+#else
+        bool keep = z != 0.0;  // a sky tap adds nothing
+#endif
+        sum += alchemy_term(v, n_C, bias, u_epsilon, keep);
 #endif
     }
 #if FETCH_ONLY

@@ -9,12 +9,14 @@ from app.passes.targets import AOPass
 
 
 def defines(params) -> dict:
-    """The table's defines, and K_IS_ONE: alchemy.frag's variant without the pow when k = 1
-    (llvmpipe runs both sides of a uniform branch; the value of A is the same)."""
+    """The table's defines (RADIUS_CUTOFF among them), and K_IS_ONE: alchemy.frag's variant
+    without the pow when k = 1 (llvmpipe runs both sides of a uniform branch; the value of A
+    is the same)."""
     return {
         "SAMPLES": params["s"],
         "MAX_BANDS": params["max_bands"],
         "LOD": int(params["lod"]),
+        "RADIUS_CUTOFF": int(bool(params["radius_cutoff"])),
         "K_IS_ONE": int(float(params["k"]) == 1.0),
     }
 
@@ -32,7 +34,6 @@ def uniforms(
         "u_beta": float(params["beta"]),
         "u_epsilon": float(params["epsilon"]),
         "u_r": float(params["r"]),
-        "u_radius_cutoff": bool(params["radius_cutoff"]),
         "u_proj_scale": float(proj_scale),
         "u_r_min_px": float(params["r_min_px"]) * px_scale,
         "u_r_full_px": float(params["r_full_px"]) * px_scale,

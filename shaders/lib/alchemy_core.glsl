@@ -27,16 +27,15 @@ vec2 alchemy_tap_offset(int i, float r_step, vec2 dir) {
     return max(0.75, (float(i) + 0.5) * r_step) * dir;
 }
 
-// One term of the sum, with the bias term z_C·β and H(r − ‖v‖) as arguments: bias = z_C·β,
-// cut2 = r² with the radius cutoff, else a bound no finite v·v reaches (FINITE_MAX). Returns 0
-// (never NaN) for coincident points, for a NaN v and past the cutoff: the numerator is
-// positive only when v·n̂ > β·d ≥ 0, which needs v ≠ 0. Written as one select, not early
+// One term of the sum, with the bias term z_C·β as an argument (bias = z_C·β) and ``keep``,
+// the caller's verdict on the tap: false for a sky tap and, with the radius cut-off, past r.
+// Returns 0 (never NaN) for coincident points, for a NaN v and when not kept: the numerator
+// is positive only when v·n̂ > β·d ≥ 0, which needs v ≠ 0. Written as one select, not early
 // returns: a SIMD rasteriser (llvmpipe) runs every branch of its lanes anyway.
-float alchemy_term(vec3 v, vec3 n_C, float bias, float epsilon, float cut2) {
-    float vv = dot(v, v);
+float alchemy_term(vec3 v, vec3 n_C, float bias, float epsilon, bool keep) {
     float num = dot(v, n_C) + bias;
-    float term = num / (vv + epsilon);
-    return (num > 0.0 && vv < cut2) ? term : 0.0;
+    float term = num / (dot(v, v) + epsilon);
+    return (num > 0.0 && keep) ? term : 0.0;
 }
 
 // A from the sum of n terms; finite and in [0, 1] for any finite or infinite sum. With
