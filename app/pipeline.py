@@ -192,6 +192,8 @@ class Pipeline:
         proj = perspective(camera.fov_y, w / h, camera.near, camera.far, (fw / w, fh / h))
         return view, proj, proj_scale(camera.fov_y, h)
 
+    _gbuffer_serial = 0  # counts G-buffer passes: a new one means new z and normals
+
     def render(
         self,
         camera: Camera,
@@ -235,6 +237,7 @@ class Pipeline:
         gkey = (camera, self.full_size, id(g.z), p.defines("gbuffer"))
         if not (reuse_gbuffer and getattr(self, "_gbuffer_key", None) == gkey):
             step("gbuffer", lambda: g.run(self.buffers, view, proj, camera.near, camera.far, p))
+            self._gbuffer_serial += 1  # what the composite's kept environment term follows
         self._gbuffer_key = gkey
         px = px_scale(self.size[1])
         full_info = info = proj_info(proj)
@@ -435,6 +438,7 @@ class Pipeline:
             camera_to_world=self.frame.view[:3, :3].T,
             params=self.params,
             target=target,
+            env_key=self._gbuffer_serial,
         )
         _rebind(previous)
         return img

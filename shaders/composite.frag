@@ -38,6 +38,18 @@ const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
 #ifndef STATIC_VIEW
 #define STATIC_VIEW -1
 #endif
+// The lit views' environment term L (ρ·E/π on geometry, L_bg on sky) depends on the G-buffer
+// and ρ only, not on A. ENV_LINEAR: 1 = write L itself, linear, with alpha 1 on geometry and
+// 0 on sky (an RGBA32F target the size of the frame, guard band included: app/passes/
+// composite.py keeps it per G-buffer). ENV_FROM_TEXTURE: 1 = the lit views read L from t_env
+// instead of rebuilding it from the normal (the GUI while σ is dragged: the same floats, so
+// the same image, for under half the work).
+#ifndef ENV_LINEAR
+#define ENV_LINEAR 0
+#endif
+#ifndef ENV_FROM_TEXTURE
+#define ENV_FROM_TEXTURE 0
+#endif
 #include "lib/normal.glsl"
 
 uniform sampler2D t_ao_raw;        // A_raw: A before the filter, [0, 1]
@@ -45,6 +57,7 @@ uniform sampler2D t_ao_filtered;   // A: A after the bilateral filter, [0, 1]
 uniform sampler2D t_z;             // z: camera-space z (R32F), m; 0 for sky
 uniform sampler2D t_normal;        // n̂: camera-space unit normal, octahedral (lib/normal.glsl)
 uniform sampler2D t_spp;           // spp: samples taken per pixel, [0, s]
+uniform sampler2D t_env;           // (L, geometry): ENV_LINEAR's output, linear RGB ≥ 0 and 1/0
 uniform int u_view;                // view: one of the VIEW_* ids above (if STATIC_VIEW is −1)
 uniform ivec2 u_offset_px;         // (g, g): output pixel p reads p + g, px, ≥ 0 (0 for VIEW_FULL)
 uniform ivec2 u_full_size_px;      // W×H, size incl. guard band, px, ≥ 1
@@ -82,11 +95,21 @@ vec3 lod_colour(float spp) {
 void main() {
     int view = STATIC_VIEW >= 0 ? STATIC_VIEW : u_view;
     ivec2 px = ivec2(gl_FragCoord.xy) + u_offset_px;
+#if ENV_FROM_TEXTURE
+    vec4 env_in = texelFetch(t_env, px, 0);
+    bool sky = env_in.a == 0.0;
+    vec3 env = env_in.rgb;  // on sky L_bg, which the lit views show there anyway
+#else
     bool sky = texelFetch(t_z, px, 0).r == 0.0;
     vec3 n_ws = normalize(u_camera_to_world * oct_decode(texelFetch(t_normal, px, 0).rg));
+    vec3 env = u_albedo * environment(n_ws);
+#endif
+#if ENV_LINEAR
+    o_colour = sky ? vec4(u_background, 0.0) : vec4(env, 1.0);
+    return;
+#endif
     float a_raw = texelFetch(t_ao_raw, px, 0).r;
     float a_f = texelFetch(t_ao_filtered, px, 0).r;
-    vec3 env = u_albedo * environment(n_ws);
     vec3 c;
     if (view == VIEW_RAW) {
         c = vec3(a_raw);

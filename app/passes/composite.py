@@ -59,6 +59,9 @@ class CompositePass:
         self.programs = programs
         self.quad = FullscreenPass(ctx)
         self._targets: dict[tuple[int, int], tuple] = {}
+        # The lit views' environment term L of the last G-buffer (ENV_LINEAR in
+        # composite.frag): (texture, framebuffer, the key it was drawn for).
+        self._env: tuple | None = None
 
     def _target(self, size):
         t = self._targets.get(size)
@@ -81,12 +84,22 @@ class CompositePass:
         camera_to_world: np.ndarray,
         params,
         target: moderngl.Framebuffer | None = None,
+        env_key=None,
     ) -> np.ndarray | None:
         """(h, w, 3) uint8 sRGB image, row 0 = top. ``full`` keeps the guard band. ``z`` and
         ``normal``: the G-buffer's targets (R32F z, 0 for sky; RG16 octahedral normal).
 
         ``target``: a caller-owned framebuffer of the view's size (RGBA8) to draw into instead;
-        nothing is read back and None is returned (the GUI shows that texture as it is)."""
+        nothing is read back and None is returned (the GUI shows that texture as it is).
+
+        ``env_key``: what the G-buffer's content and ρ are (any hashable that changes when they
+        do; Pipeline passes its G-buffer serial). With it, the lit views (lit, full) read the
+        environment term L from a texture kept for that key, drawn when the key changes,
+        instead of rebuilding L from the normals on every call: the same floats, so the same
+        image, and a σ drag composites the lit view for under half the work."""
+        env = None
+        if env_key is not None and view in ("lit", "full"):
+            env = self.environment(z, normal, camera_to_world, params, env_key)
         full_w, full_h = z.size
         if view == "full":
             size, offset = (full_w, full_h), 0
@@ -95,11 +108,11 @@ class CompositePass:
         if target is not None and tuple(target.size) != size:
             raise ValueError(f"composite target {target.size}, the {view} view is {size}")
         fbo = target if target is not None else self._target(size)[1]
-        prog = self.programs.get(
-            "fullscreen.vert", "composite.frag", {**defines(), "STATIC_VIEW": VIEWS[view]}
-        )
-        for unit, t in enumerate((ao_raw, ao_filtered, z, normal, spp)):
-            t.use(unit)
+        defs = {**defines(), "STATIC_VIEW": VIEWS[view], "ENV_FROM_TEXTURE": int(env is not None)}
+        prog = self.programs.get("fullscreen.vert", "composite.frag", defs)
+        for unit, t in enumerate((ao_raw, ao_filtered, z, normal, spp, env)):
+            if t is not None:
+                t.use(unit)
         spb = samples_per_band(params["s"], params["max_bands"])
         prog.set(
             {
@@ -108,6 +121,7 @@ class CompositePass:
                 "t_z": 2,
                 "t_normal": 3,
                 "t_spp": 4,
+                "t_env": 5,
                 "u_view": VIEWS[view],
                 "u_offset_px": (offset, offset),
                 "u_full_size_px": (full_w, full_h),
@@ -128,7 +142,49 @@ class CompositePass:
         img = np.frombuffer(fbo.read(components=3), dtype=np.uint8).reshape(size[1], size[0], 3)
         return img[::-1].copy()
 
+    def environment(self, z, normal, camera_to_world, params, key) -> moderngl.Texture:
+        """The lit views' environment term L for the G-buffer ``z``/``normal`` (RGBA32F, its
+        full size: linear ρ·E/π and alpha 1 on geometry, L_bg and alpha 0 on sky), drawn when
+        ``key`` or the size differs from the last call's, else the texture kept from it."""
+        size = tuple(z.size)
+        key = (key, size, float(params["albedo"]), camera_to_world.tobytes())
+        if self._env is not None and self._env[2] == key:
+            return self._env[0]
+        if self._env is None or tuple(self._env[0].size) != size:
+            self._release_env()
+            tex = self.ctx.texture(size, 4, dtype="f4")
+            self._env = (tex, self.ctx.framebuffer([tex]), None)
+        tex, fbo, _ = self._env
+        prog = self.programs.get(
+            "fullscreen.vert", "composite.frag", {**defines(), "ENV_LINEAR": 1}
+        )
+        z.use(2)
+        normal.use(3)
+        prog.set(
+            {
+                "t_z": 2,
+                "t_normal": 3,
+                "u_offset_px": (0, 0),
+                "u_camera_to_world": np.ascontiguousarray(camera_to_world.T, dtype=np.float32),
+                "u_albedo": float(params["albedo"]),
+                "u_sky": SKY,
+                "u_ground": GROUND,
+                "u_background": BACKGROUND,
+            }
+        )
+        fbo.use()
+        self.quad.draw(prog.program)
+        self._env = (tex, fbo, key)
+        return tex
+
+    def _release_env(self) -> None:
+        if self._env is not None:
+            self._env[1].release()
+            self._env[0].release()
+            self._env = None
+
     def release(self) -> None:
+        self._release_env()
         for tex, fbo in self._targets.values():
             fbo.release()
             tex.release()

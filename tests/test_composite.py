@@ -1,0 +1,108 @@
+"""The composite pass keeps the lit views' environment term per G-buffer (ENV_LINEAR /
+ENV_FROM_TEXTURE in composite.frag): the kept term must give the image the direct path gives,
+and must never be served for a G-buffer, ρ or size it was not drawn for."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from app.frontend import load_scene_arg, resolve_camera, resolve_params
+from app.passes.composite import BACKGROUND, GROUND, SKY
+
+
+@pytest.fixture(scope="module")
+def stage():
+    scene = load_scene_arg(None)  # the gear stage: geometry, sky and grazing floor
+    size = (192, 108)
+    camera = resolve_camera(scene, size)
+    params = resolve_params(scene, None, [], say=lambda *a, **k: None, camera=camera)
+    return scene, size, camera, params
+
+
+def direct(pipe, view: str) -> np.ndarray:
+    """The view rebuilt from the normals (no kept term), as before the cache existed."""
+    g = pipe.gbuffer
+    return pipe.composite.run(
+        view,
+        ao_raw=pipe._output("alchemy", "raw"),
+        ao_filtered=pipe._output("alchemy", "filtered"),
+        z=g.z,
+        normal=g.normal,
+        spp=pipe._output("alchemy", "spp"),
+        guard=pipe.guard,
+        camera_to_world=pipe.frame.view[:3, :3].T,
+        params=pipe.params,
+    )
+
+
+@pytest.mark.parametrize("view", ["lit", "full"])
+def test_the_kept_environment_gives_the_direct_image(make_pipeline, stage, view):
+    scene, size, camera, params = stage
+    pipe = make_pipeline(scene, size, params)
+    pipe.render(camera)
+    kept = pipe.image(view)
+    assert pipe.composite._env is not None  # it went through the kept term
+    # The same floats in the same order on the same device: the same bytes.
+    np.testing.assert_array_equal(kept, direct(pipe, view))
+    sky = pipe.read_gbuffer()[0][..., 3] == 0
+    assert 0.05 < sky.mean() < 0.95  # the frame has both, so both branches are compared
+
+
+def test_the_environment_term_is_the_formula(make_pipeline, stage):
+    """ρ·E/π with E/π = mix(L_g, L_s, ½ + ½·n_y) on geometry (alpha 1), L_bg on sky (alpha 0)."""
+    scene, size, camera, params = stage
+    pipe = make_pipeline(scene, size, params)
+    frame = pipe.render(camera)
+    tex = pipe.composite.environment(
+        pipe.gbuffer.z, pipe.gbuffer.normal, frame.view[:3, :3].T, params, key="t"
+    )
+    env = np.frombuffer(tex.read(), np.float32).reshape(tex.size[1], tex.size[0], 4)[::-1]
+    pos, nrm = pipe.read_gbuffer()
+    geo = pos[..., 3] != 0
+    n_world = nrm[..., :3] @ frame.view[:3, :3]  # camera → world: Vᵀ·n, row vectors
+    t = np.clip(0.5 + 0.5 * n_world[..., 1], 0, 1)[..., None]
+    want = params["albedo"] * ((1 - t) * np.array(GROUND) + t * np.array(SKY))
+    assert np.abs(env[..., :3][geo] - want[geo]).max() < 2e-5  # 16-bit normals, float32
+    np.testing.assert_array_equal(env[..., 3], geo.astype(np.float32))
+    assert np.abs(env[..., :3][~geo] - np.array(BACKGROUND, np.float32)).max() == 0
+
+
+def test_the_kept_term_follows_the_gbuffer_albedo_and_size(make_pipeline, stage):
+    scene, size, camera, params = stage
+    pipe = make_pipeline(scene, size, params)
+    pipe.render(camera)
+    first = pipe.image("lit")
+
+    # σ dragged: the G-buffer is reused, the kept term too, and the image is a fresh one's.
+    darker = params.replace(sigma=params["sigma"] * 4)
+    pipe.set_params(darker)
+    serial = pipe._gbuffer_serial
+    pipe.render(camera, reuse_gbuffer=True)
+    assert pipe._gbuffer_serial == serial  # kept: the case the kept term is for
+    got = pipe.image("lit")
+    fresh = make_pipeline(scene, size, darker)
+    fresh.render(camera)
+    np.testing.assert_array_equal(got, fresh.image("lit"))
+    assert np.mean(got.astype(float)) < np.mean(first.astype(float)) - 1.0  # σ shows
+
+    # ρ changed (the same G-buffer): the term is redrawn.
+    pale = darker.replace(albedo=0.3)
+    pipe.set_params(pale)
+    pipe.render(camera, reuse_gbuffer=True)
+    got = pipe.image("lit")
+    np.testing.assert_array_equal(got, direct(pipe, "lit"))
+
+    # The camera moved: a new G-buffer, a new term.
+    moved = replace(camera, position=tuple(np.asarray(camera.position) * 0.8))
+    pipe.render(moved, reuse_gbuffer=True)
+    np.testing.assert_array_equal(pipe.image("lit"), direct(pipe, "lit"))
+
+    # Resized: a term of the new size.
+    pipe.resize((160, 90))
+    pipe.render(resolve_camera(scene, (160, 90)))
+    img = pipe.image("lit")
+    assert img.shape[:2] == (90, 160)
+    np.testing.assert_array_equal(img, direct(pipe, "lit"))
