@@ -129,6 +129,10 @@ class Studio:
         rp.fps_idling.enable_idling = not (self.testing or self.screenshot_path)
         rp.fps_idling.fps_idle = 12.0
         rp.ini_disable = True
+        # No multisampling: Dear ImGui anti-aliases its own shapes, and the views are drawn
+        # texel for texel. HelloImGui's default asks for 8 samples, which on llvmpipe made an
+        # empty 1280x800 frame cost 38 ms instead of 6 (measured under Xvfb).
+        rp.renderer_backend_options.open_gl_options.anti_aliasing_samples = 0
         rp.callbacks.post_init = self._guard(self._post_init)
         rp.callbacks.show_gui = self._guard(self._frame, recover=True)
         rp.callbacks.before_swap = self._guard(self._before_swap)
