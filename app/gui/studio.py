@@ -38,7 +38,7 @@ import numpy as np
 from app import DEFAULT_SCENE, PRESET_DIR
 from app.camera import fit_to_bounds
 from app.frontend import UsageError, resolve_camera, resolve_params
-from app.gui import live_reference, panels, store
+from app.gui import decomposition, live_reference, panels, store
 from app.gui.document import Document
 from app.gui.orbit import Orbit
 from app.gui.renderer import Renderer, algos_for
@@ -83,6 +83,11 @@ class Studio:
         self.start_camera = None
         self.viewer = Viewer()
         self.live = live_reference.LiveReference()
+        # The "Where the error comes from" panel: its model, whether it is open (the panel
+        # sets it each frame) and the last failure it showed.
+        self.decomposition = decomposition.LiveDecomposition(rays=self.live.rays_target)
+        self.decomposition_open = False
+        self._decomposition_error: str | None = None
         self._ref_shown: tuple | None = None  # (snapshot version, full frames) on screen
         self.messages: list[tuple[str, str, float]] = []  # (level, text, time)
         self.banner: str | None = None
@@ -341,6 +346,7 @@ class Studio:
             elif not self.renderer.error:
                 self.ui.last_render_error = None
             self._reference_frame()
+            self._decomposition_frame()
         t_ui = time.perf_counter()
         inp = panels.draw(self)
         if inp is not None:
@@ -357,7 +363,9 @@ class Studio:
             "ui": (t_warm - t_ui) * 1e3,
             "warm": (t_end - t_warm) * 1e3,
         }
-        if self.renderer is not None and (not self.renderer.settled or self.live.running):
+        if self.renderer is not None and (
+            not self.renderer.settled or self.live.running or self.decomposition.busy
+        ):
             hello_imgui.request_refresh()
         self._screenshot_logic(now)
         self._update_title()
@@ -383,7 +391,7 @@ class Studio:
         """Keep the live reference and its error map in step with the frame on screen."""
         live, r, v = self.live, self.renderer, self.viewer
         wanted = {"reference", "error"} & set(self.viewer.state.visible())
-        if not wanted:
+        if not wanted and not self.decomposition_open:  # the panel needs the reference too
             if live.key is not None:
                 live.stop()
             return
@@ -393,8 +401,7 @@ class Studio:
             live.paused.clear()
         if not r.settled or self.interacting:
             return  # restart once the new frame is on screen at full resolution
-        p = r.good_params
-        key = (self.camera(), p.r, p.normals, p.depth, p.guard_band, r.size, id(self.scene))
+        key = self._reference_key()
         if key != live.key:
             live.start(key, self.scene, r.full)
             for view in ("reference", "error"):
@@ -426,6 +433,29 @@ class Studio:
             self._speed_vs_accuracy(key, estimate, snap)
 
     _estimate: tuple | None = None  # ((renderer, full frames), its filtered AO read back)
+
+    def _reference_key(self) -> tuple:
+        """What the live reference of the frame on screen depends on (a change restarts it)."""
+        p, r = self.renderer.good_params, self.renderer
+        return (self.camera(), p.r, p.normals, p.depth, p.guard_band, r.size, id(self.scene))
+
+    def _decomposition_frame(self) -> None:
+        """Step the error decomposition of the frame on screen while its panel is open: GL
+        work here (at most one converged-estimate rotation a frame), traces in its thread."""
+        d, r = self.decomposition, self.renderer
+        if not self.decomposition_open:
+            d.suspend()
+            return
+        req = decomposition.Request(
+            self._reference_key(), self.scene, self.camera(), r.good_params, r.size, d.algos
+        )
+        go = r.settled and not self.interacting and self.live.key == req.ref_key
+        d.update(req, self.live.snapshot(), self.ctx, r.programs, go=go)
+        if self.live.error and d.stage == "waiting":
+            d.status = f"no reference to wait for: {self.live.error}"
+        if d.error and d.error != self._decomposition_error:
+            self.error(d.error)
+        self._decomposition_error = d.error
 
     def _speed_vs_accuracy(self, key: tuple, estimate, snap) -> None:
         """One point per parameter set tried on this frame: AO + filter ms at full size
@@ -776,6 +806,7 @@ class Studio:
 
     def _before_exit(self) -> None:
         self.live.stop()
+        self.decomposition.release()
         if self.renderer is not None:
             self.renderer.release()
             self.renderer = None
