@@ -499,6 +499,45 @@ def test_the_lod_key_shows_the_colours_of_the_lod_view(gui):
     assert shown <= key  # every colour in the view is in its key, black (0 samples) included
 
 
+def test_the_decomposition_panel_shows_the_parts_once_the_reference_converges(gui):
+    """ "Where the error comes from": opened in the grid (no reference view on screen), it waits
+    for the live reference's 64 rays/px, then shows aostudio errors' parts of this frame."""
+    first = gui["decomposition_first_status"]
+    assert first.startswith("waiting for the reference to converge (") and first.endswith(
+        "/64 rays)"
+    )
+    assert gui["decomposition_stage"] == "done", gui["decomposition_error"]
+    assert gui["decomposition_error"] is None and gui["decomposition_banner"] is None
+    assert gui["decomposition_reference_rays"] == 64
+    assert gui["decomposition_world_from_live"]  # the live reference is the world truth
+    assert gui["decomposition_params_are_the_start"]
+    assert gui["decomposition_size"] == list(GUI_SIZE)
+    stats = gui["decomposition_stats"]
+    parts = ("screen_space", "estimator", "noise", "filter")
+    assert gui["decomposition_sum_error"] <= 1e-5
+    assert sum(stats[p]["share"] for p in parts) == pytest.approx(1.0, abs=1e-9)
+    assert sum(stats[p]["mean"] for p in parts) == pytest.approx(stats["total"]["mean"], abs=1e-9)
+    assert 0 < stats["total"]["rmse"] < 0.25
+    # The total's map is the Error view's image; each thumbnail's texture holds its map.
+    assert gui["decomposition_total_is_error_view"]
+    assert all(gui["decomposition_textures"].values()), gui["decomposition_textures"]
+    # In the screenshot: five thumbnails side by side, in the error key's reds and blues.
+    shot = np.asarray(Image.open(gui["shot_decomposition"]).convert("RGB")).astype(int)
+    thumbs = gui["decomposition_thumbs"]
+    assert list(thumbs) == ["total", *parts]
+    for part, (x, y, w, h) in thumbs.items():
+        tile = shot[int(y) + 1 : int(y + h) - 1, int(x) + 1 : int(x + w) - 1]
+        assert tile.std() > 10, part
+    reds = sum(
+        int((t[..., 0] > t[..., 2] + 60).sum())
+        for t in (shot[int(y) : int(y + h), int(x) : int(x + w)] for x, y, w, h in thumbs.values())
+    )
+    assert reds > 20
+    # An edit drops the result at once (recomputed for the new parameters).
+    stage, dropped = gui["decomposition_after_edit"]
+    assert dropped and stage in ("waiting", "rendering")
+
+
 def test_screenshots_show_the_window(gui):
     shots = sorted(Path(gui["out"]).glob("*.png"))
     assert len(shots) >= 10

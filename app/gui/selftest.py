@@ -216,6 +216,9 @@ class Script:
         ctx.item_click("//Views/Grid")
         self.settle(ctx)
 
+        self.step("where the error comes from: the decomposition once the reference converges")
+        self.decomposition(ctx)
+
         self.step("save the preset as a file and read it back")
         saved = self.out / "tuned.json"
         ctx.item_click("//Parameters/Save as…")
@@ -315,6 +318,76 @@ class Script:
         res["shot_end"] = self.shot(ctx, "end")
         res["messages"] = [m[:2] for m in app.messages]
         res["ok"] = True
+
+    def decomposition(self, ctx) -> None:
+        """Open the "Where the error comes from" panel in the grid (no reference view on
+        screen: the panel starts the live reference itself), wait for the reference to
+        converge and the parts to be computed, then edit k: the result is dropped."""
+        from app.gui.live_reference import error_image
+
+        app, res = self.app, self.results
+        d = app.decomposition
+        # At the start's parameters (undone at the end), for the screenshot in docs/gui.md.
+        self.on_gui(ctx, lambda: app.doc.edit(app.doc.saved, final=True))
+        self.settle(ctx)
+        # Fold what is above the panel, so that the screenshot shows it.
+        folds = ("###group_artist", "###group_engine", "###timings")
+        for f in folds:
+            ctx.item_click(f"//Parameters/{f}")
+        ctx.item_click("//Parameters/###decomposition")
+        ctx.yield_(3)
+        res["decomposition_first_status"] = d.status
+        t0 = time.time()
+        while d.stage not in ("done", "failed") and time.time() - t0 < 300:
+            snap = app.live.snapshot()
+            if snap is not None and snap.rays < app.live.rays_target:
+                res["decomposition_waiting_status"] = d.status
+            ctx.yield_()
+        res["decomposition_seconds"] = time.time() - t0
+        res["decomposition_stage"] = d.stage
+        res["decomposition_error"] = d.error
+        res["decomposition_banner"] = app.banner
+        if d.result is not None:
+            snap = app.live.snapshot()
+            res["decomposition_reference_rays"] = snap.rays if snap else 0
+            res["decomposition_world_from_live"] = d.result.world_from_live
+            m = d.result.methods["alchemy"]
+            res["decomposition_stats"] = m.stats
+            res["decomposition_sum_error"] = m.sum_error
+            res["decomposition_size"] = list(m.maps["total"].shape[::-1])
+            res["decomposition_params_are_the_start"] = app.params == app.doc.saved
+
+            def thumbnails():
+                """The total's map is the Error view's image, bit for bit (same key, same
+                F − W), and every thumbnail's texture holds its map."""
+                total = d.image("alchemy", "total")
+                view = error_image(app.renderer.read_ao("filtered"), app.live.snapshot())
+                same = {}
+                for part in ("total", "screen_space", "estimator", "noise", "filter"):
+                    tex = d.texture(app.ctx, "alchemy", part)
+                    h, w = d.result.mask.shape
+                    img = np.frombuffer(tex.read(), np.uint8).reshape(h, w, 3)[::-1]
+                    same[part] = bool(np.array_equal(img, d.image("alchemy", part)))
+                return bool(np.array_equal(total, view)), same
+
+            res["decomposition_total_is_error_view"], res["decomposition_textures"] = self.on_gui(
+                ctx, thumbnails
+            )
+        box = ctx.item_info("//Views").rect_full
+        ctx.mouse_move_to_pos((box.max.x - 40, box.min.y + 40))
+        ctx.yield_(3)
+        res["shot_decomposition"] = self.shot(ctx, "decomposition")
+        res["decomposition_thumbs"] = dict(app.ui.extra.get("decomposition_thumbs", {}))
+        k0 = app.params.k
+        self.on_gui(ctx, lambda: app.edit(app.params.replace(k=k0 * 1.5), final=True))
+        ctx.yield_(2)
+        res["decomposition_after_edit"] = [d.stage, d.result is None]
+        self.on_gui(ctx, app.undo)  # k
+        self.on_gui(ctx, app.undo)  # back to the parameters of the steps before
+        ctx.item_click("//Parameters/###decomposition")
+        for f in folds:
+            ctx.item_click(f"//Parameters/{f}")
+        self.settle(ctx)
 
     def gpu_views(self, ctx, n: int = 20) -> None:
         """Count moderngl's CPU↔GPU transfers during ``n`` still frames (the mouse resting on
