@@ -38,14 +38,14 @@ const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
 #ifndef STATIC_VIEW
 #define STATIC_VIEW -1
 #endif
-// The lit views' environment term L (ρ·E/π on geometry, L_bg on sky) depends on the G-buffer
-// and ρ only, not on A. ENV_LINEAR: 1 = write L itself, linear, with alpha 1 on geometry and
-// 0 on sky (an RGBA32F target the size of the frame, guard band included: app/passes/
-// composite.py keeps it per G-buffer). ENV_FROM_TEXTURE: 1 = the lit views read L from t_env
-// instead of rebuilding it from the normal (the GUI while σ is dragged: the same floats, so
-// the same image, for under half the work).
-#ifndef ENV_LINEAR
-#define ENV_LINEAR 0
+// The lit views' environment term L = ρ·mix(L_g, L_s, w) depends on A not at all, and on the
+// G-buffer only through the blend weight w = ½ + ½·n_y of the world normal. ENV_WEIGHT: 1 =
+// write w itself (R32F the size of the frame, guard band included; −1 on sky), which
+// app/passes/composite.py keeps per G-buffer. ENV_FROM_TEXTURE: 1 = the lit views read w from
+// t_env instead of rebuilding it from the normal (the GUI while σ is dragged): the same
+// floats through the same arithmetic, so the same image, for under half the work.
+#ifndef ENV_WEIGHT
+#define ENV_WEIGHT 0
 #endif
 #ifndef ENV_FROM_TEXTURE
 #define ENV_FROM_TEXTURE 0
@@ -57,7 +57,7 @@ uniform sampler2D t_ao_filtered;   // A: A after the bilateral filter, [0, 1]
 uniform sampler2D t_z;             // z: camera-space z (R32F), m; 0 for sky
 uniform sampler2D t_normal;        // n̂: camera-space unit normal, octahedral (lib/normal.glsl)
 uniform sampler2D t_spp;           // spp: samples taken per pixel, [0, s]
-uniform sampler2D t_env;           // (L, geometry): ENV_LINEAR's output, linear RGB ≥ 0 and 1/0
+uniform sampler2D t_env;           // w: ENV_WEIGHT's output, [0, 1] on geometry, −1 on sky
 uniform int u_view;                // view: one of the VIEW_* ids above (if STATIC_VIEW is −1)
 uniform ivec2 u_offset_px;         // (g, g): output pixel p reads p + g, px, ≥ 0 (0 for VIEW_FULL)
 uniform ivec2 u_full_size_px;      // W×H, size incl. guard band, px, ≥ 1
@@ -71,15 +71,29 @@ uniform vec3 u_background;         // L_bg, sky pixels' colour in the lit views,
 
 out vec4 o_colour;
 
+// sRGB encoding, 12.92·c below 0.0031308, else 1.055·c^(1/2.4) − 0.055, with the power as a
+// degree-6 polynomial in t = c^(1/4) (two square roots), fitted on [0.0031308, 1]: within
+// 0.003 of an 8-bit step of the exact curve in float32, so a byte differs from the exactly
+// rounded one only for values within that of a rounding boundary (1 in 10⁴). pow() is a log
+// and an exp on llvmpipe; this cut the composite of three views by 15 % there.
 vec3 srgb_encode(vec3 c) {
     c = clamp(c, 0.0, 1.0);
-    return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
+    vec3 t = sqrt(sqrt(c));
+    vec3 p = vec3(0.05033426731824875);
+    p = p * t - 0.249007910490036;
+    p = p * t + 0.5485274195671082;
+    p = p * t - 0.7655337452888489;
+    p = p * t + 1.3279659748077393;
+    p = p * t + 0.14799678325653076;
+    p = p * t - 0.060281991958618164;
+    return mix(12.92 * c, p, step(0.0031308, c));
 }
 
 // Irradiance/π from a sky-over-ground hemisphere environment for world normal n:
-// E/π = (L_s + L_g)/2 + (L_s − L_g)/2 · n_y (exact for two uniform hemispheres).
-vec3 environment(vec3 n_ws) {
-    return mix(u_ground, u_sky, 0.5 + 0.5 * clamp(n_ws.y, -1.0, 1.0));
+// E/π = (L_s + L_g)/2 + (L_s − L_g)/2 · n_y (exact for two uniform hemispheres), as the blend
+// mix(L_g, L_s, w) with the weight w = ½ + ½·n_y.
+float environment_weight(vec3 n_ws) {
+    return 0.5 + 0.5 * clamp(n_ws.y, -1.0, 1.0);
 }
 
 // 0 samples black, then the colour of the band count that takes spp samples.
@@ -96,18 +110,18 @@ void main() {
     int view = STATIC_VIEW >= 0 ? STATIC_VIEW : u_view;
     ivec2 px = ivec2(gl_FragCoord.xy) + u_offset_px;
 #if ENV_FROM_TEXTURE
-    vec4 env_in = texelFetch(t_env, px, 0);
-    bool sky = env_in.a == 0.0;
-    vec3 env = env_in.rgb;  // on sky L_bg, which the lit views show there anyway
+    float w = texelFetch(t_env, px, 0).r;
+    bool sky = w < 0.0;
 #else
     bool sky = texelFetch(t_z, px, 0).r == 0.0;
-    vec3 n_ws = normalize(u_camera_to_world * oct_decode(texelFetch(t_normal, px, 0).rg));
-    vec3 env = u_albedo * environment(n_ws);
+    float w = environment_weight(
+        normalize(u_camera_to_world * oct_decode(texelFetch(t_normal, px, 0).rg)));
 #endif
-#if ENV_LINEAR
-    o_colour = sky ? vec4(u_background, 0.0) : vec4(env, 1.0);
+#if ENV_WEIGHT
+    o_colour = vec4(sky ? -1.0 : w);
     return;
 #endif
+    vec3 env = u_albedo * mix(u_ground, u_sky, w);
     float a_raw = texelFetch(t_ao_raw, px, 0).r;
     float a_f = texelFetch(t_ao_filtered, px, 0).r;
     vec3 c;

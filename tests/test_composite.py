@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from app.frontend import load_scene_arg, resolve_camera, resolve_params
-from app.passes.composite import BACKGROUND, GROUND, SKY
 
 
 @pytest.fixture(scope="module")
@@ -51,23 +50,23 @@ def test_the_kept_environment_gives_the_direct_image(make_pipeline, stage, view)
     assert 0.05 < sky.mean() < 0.95  # the frame has both, so both branches are compared
 
 
-def test_the_environment_term_is_the_formula(make_pipeline, stage):
-    """ρ·E/π with E/π = mix(L_g, L_s, ½ + ½·n_y) on geometry (alpha 1), L_bg on sky (alpha 0)."""
+def test_the_environment_weight_is_the_formula(make_pipeline, stage):
+    """w = ½ + ½·n_y of the world normal on geometry, −1 on sky; the lit view's L is then
+    ρ·mix(L_g, L_s, w)."""
     scene, size, camera, params = stage
     pipe = make_pipeline(scene, size, params)
     frame = pipe.render(camera)
-    tex = pipe.composite.environment(
-        pipe.gbuffer.z, pipe.gbuffer.normal, frame.view[:3, :3].T, params, key="t"
+    tex = pipe.composite.environment_weight(
+        pipe.gbuffer.z, pipe.gbuffer.normal, frame.view[:3, :3].T, key="t"
     )
-    env = np.frombuffer(tex.read(), np.float32).reshape(tex.size[1], tex.size[0], 4)[::-1]
+    w = np.frombuffer(tex.read(), np.float32).reshape(tex.size[1], tex.size[0])[::-1]
     pos, nrm = pipe.read_gbuffer()
     geo = pos[..., 3] != 0
     n_world = nrm[..., :3] @ frame.view[:3, :3]  # camera → world: Vᵀ·n, row vectors
-    t = np.clip(0.5 + 0.5 * n_world[..., 1], 0, 1)[..., None]
-    want = params["albedo"] * ((1 - t) * np.array(GROUND) + t * np.array(SKY))
-    assert np.abs(env[..., :3][geo] - want[geo]).max() < 2e-5  # 16-bit normals, float32
-    np.testing.assert_array_equal(env[..., 3], geo.astype(np.float32))
-    assert np.abs(env[..., :3][~geo] - np.array(BACKGROUND, np.float32)).max() == 0
+    want = np.clip(0.5 + 0.5 * n_world[..., 1], 0, 1)
+    assert np.abs(w[geo] - want[geo]).max() < 2e-5  # 16-bit normals, float32
+    assert np.all(w[~geo] == -1.0)
+    assert 0.0 <= w[geo].min() and w[geo].max() <= 1.0
 
 
 def test_the_kept_term_follows_the_gbuffer_albedo_and_size(make_pipeline, stage):
@@ -88,7 +87,7 @@ def test_the_kept_term_follows_the_gbuffer_albedo_and_size(make_pipeline, stage)
     np.testing.assert_array_equal(got, fresh.image("lit"))
     assert np.mean(got.astype(float)) < np.mean(first.astype(float)) - 1.0  # σ shows
 
-    # ρ changed (the same G-buffer): the term is redrawn.
+    # ρ changed (the same G-buffer): the kept weight serves, ρ applies as it is read.
     pale = darker.replace(albedo=0.3)
     pipe.set_params(pale)
     pipe.render(camera, reuse_gbuffer=True)
@@ -106,3 +105,46 @@ def test_the_kept_term_follows_the_gbuffer_albedo_and_size(make_pipeline, stage)
     img = pipe.image("lit")
     assert img.shape[:2] == (90, 160)
     np.testing.assert_array_equal(img, direct(pipe, "lit"))
+
+
+def test_srgb_encoding_matches_the_exact_curve(ctx, programs):
+    """composite.frag's polynomial sRGB encoding against the exact curve, on a ramp of every
+    16-bit step of A through the raw view: each byte is the exactly rounded one except where
+    the exact value lies within 0.01 of a step of a rounding boundary, and never off by more
+    than one step."""
+    from app.params import Params
+    from app.passes.composite import CompositePass
+    from app.passes.targets import float_texture
+
+    w, h = 256, 256
+    a = (np.arange(w * h, dtype=np.float64) / (w * h - 1)).reshape(h, w)
+    ao = float_texture(ctx, (w, h), 2)
+    ao.write(np.stack([a, -np.ones_like(a)], -1).astype(np.float32).tobytes())
+    z = float_texture(ctx, (w, h), 1)
+    z.write(np.full((h, w), -1.0, np.float32).tobytes())
+    nrm = ctx.texture((w, h), 2, dtype="nu2")
+    spp = float_texture(ctx, (w, h), 1)
+    comp = CompositePass(ctx, programs)
+    try:
+        img = comp.run(
+            "raw",
+            ao_raw=ao,
+            ao_filtered=ao,
+            z=z,
+            normal=nrm,
+            spp=spp,
+            guard=0,
+            camera_to_world=np.eye(3),
+            params=Params(),
+        )[::-1, :, 0].astype(np.float64)  # row 0 = top: back to the texture's rows
+    finally:
+        comp.release()
+        for t in (ao, z, nrm, spp):
+            t.release()
+    a32 = a.astype(np.float32).astype(np.float64)
+    exact = 255.0 * np.where(a32 <= 0.0031308, 12.92 * a32, 1.055 * a32 ** (1 / 2.4) - 0.055)
+    off = np.abs(img - np.round(exact))
+    assert off.max() <= 1.0
+    near_boundary = np.abs(exact - np.floor(exact) - 0.5) < 0.01
+    assert np.all(off[~near_boundary] == 0)
+    assert off.mean() < 1e-3

@@ -59,7 +59,7 @@ class CompositePass:
         self.programs = programs
         self.quad = FullscreenPass(ctx)
         self._targets: dict[tuple[int, int], tuple] = {}
-        # The lit views' environment term L of the last G-buffer (ENV_LINEAR in
+        # The lit views' environment weight w of the last G-buffer (ENV_WEIGHT in
         # composite.frag): (texture, framebuffer, the key it was drawn for).
         self._env: tuple | None = None
 
@@ -92,14 +92,14 @@ class CompositePass:
         ``target``: a caller-owned framebuffer of the view's size (RGBA8) to draw into instead;
         nothing is read back and None is returned (the GUI shows that texture as it is).
 
-        ``env_key``: what the G-buffer's content and ρ are (any hashable that changes when they
-        do; Pipeline passes its G-buffer serial). With it, the lit views (lit, full) read the
-        environment term L from a texture kept for that key, drawn when the key changes,
-        instead of rebuilding L from the normals on every call: the same floats, so the same
-        image, and a σ drag composites the lit view for under half the work."""
+        ``env_key``: what the G-buffer's content is (any hashable that changes when it does;
+        Pipeline passes its G-buffer serial). With it, the lit views (lit, full) read the
+        environment's blend weight w from a texture kept for that key, drawn when the key
+        changes, instead of rebuilding it from the normals on every call: the same floats, so
+        the same image, and a σ drag composites the lit view for under half the work."""
         env = None
         if env_key is not None and view in ("lit", "full"):
-            env = self.environment(z, normal, camera_to_world, params, env_key)
+            env = self.environment_weight(z, normal, camera_to_world, env_key)
         full_w, full_h = z.size
         if view == "full":
             size, offset = (full_w, full_h), 0
@@ -142,21 +142,21 @@ class CompositePass:
         img = np.frombuffer(fbo.read(components=3), dtype=np.uint8).reshape(size[1], size[0], 3)
         return img[::-1].copy()
 
-    def environment(self, z, normal, camera_to_world, params, key) -> moderngl.Texture:
-        """The lit views' environment term L for the G-buffer ``z``/``normal`` (RGBA32F, its
-        full size: linear ρ·E/π and alpha 1 on geometry, L_bg and alpha 0 on sky), drawn when
-        ``key`` or the size differs from the last call's, else the texture kept from it."""
+    def environment_weight(self, z, normal, camera_to_world, key) -> moderngl.Texture:
+        """The lit views' environment blend weight w = ½ + ½·n_y (world normal) for the
+        G-buffer ``z``/``normal``: R32F at its full size, −1 on sky. Drawn when ``key``, the
+        rotation or the size differs from the last call's, else the texture kept from it."""
         size = tuple(z.size)
-        key = (key, size, float(params["albedo"]), camera_to_world.tobytes())
+        key = (key, size, np.asarray(camera_to_world, np.float64).tobytes())
         if self._env is not None and self._env[2] == key:
             return self._env[0]
         if self._env is None or tuple(self._env[0].size) != size:
             self._release_env()
-            tex = self.ctx.texture(size, 4, dtype="f4")
+            tex = self.ctx.texture(size, 1, dtype="f4")
             self._env = (tex, self.ctx.framebuffer([tex]), None)
         tex, fbo, _ = self._env
         prog = self.programs.get(
-            "fullscreen.vert", "composite.frag", {**defines(), "ENV_LINEAR": 1}
+            "fullscreen.vert", "composite.frag", {**defines(), "ENV_WEIGHT": 1}
         )
         z.use(2)
         normal.use(3)
@@ -166,10 +166,6 @@ class CompositePass:
                 "t_normal": 3,
                 "u_offset_px": (0, 0),
                 "u_camera_to_world": np.ascontiguousarray(camera_to_world.T, dtype=np.float32),
-                "u_albedo": float(params["albedo"]),
-                "u_sky": SKY,
-                "u_ground": GROUND,
-                "u_background": BACKGROUND,
             }
         )
         fbo.use()
