@@ -9,8 +9,10 @@ For each scene (the default gear stage and two sample scenes) and each size, in 
   shipped 3 LOD bands; fewer where r′ is small), VO N line samples, HBAO 4 directions × N/4
   steps (8 × 3 for 24), each with the shared filter at R = 6 (13 px, shipped) and R = 2
   (5 px); everything else at the scene defaults (r = 3 % of the diagonal, σ = 0.25·r);
-- each point timed with app.analysis.bench.time_passes (1 warm-up, ``--repeat`` timed frames;
-  the median per pass) and scored against the ray-traced truth of its own falloff
+- every point of a scene and size timed round-robin with app.analysis.bench.time_profiles (1
+  warm-up round, then ``--repeat`` rounds of one frame of each point, so drift on a shared
+  machine lands on all points alike; the median per pass, and the min-max over the rounds)
+  and scored against the ray-traced truth of its own falloff
   (each registry entry's truth, app/algorithms.py) at ``--rays`` rays per pixel (cached on
   disk): RMSE as shipped and after one gain fitted on the same view (calibrated);
 - **matched budget**: the AO pass and AO + filter times at equal N (R = 6), as ratios to
@@ -44,7 +46,7 @@ sys.path.insert(0, str(ROOT))
 from app import DEFAULT_SCENE, SAMPLE_SCENE_DIR  # noqa: E402
 from app.algorithms import ALGOS, REGISTRY  # noqa: E402
 from app.analysis import metrics, plot, sweep  # noqa: E402
-from app.analysis.bench import time_passes  # noqa: E402
+from app.analysis.bench import time_profiles  # noqa: E402
 from app.gl.context import create_context, is_software, renderer_name  # noqa: E402
 from app.params import Params, scene_defaults  # noqa: E402
 from app.pipeline import Pipeline  # noqa: E402
@@ -109,13 +111,13 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
             f"  truth {rays} rays/px: {time.perf_counter() - t0:.1f} s "
             f"({'cache' if all(r.from_cache for r in view.refs.values()) else 'traced'})"
         )
-        rows = []
+        rows, profiles = [], []
         for n, radius in ((n, radius) for radius in FILTER_RADII for n in BUDGETS):
             for algo in ALGOS:
                 settings = {**ladder(algo, n), "filter_radius": radius}
                 params = base.replace(**settings)
                 pipe.set_params(params)
-                timing = time_passes(pipe, camera, (algo,), repeat=repeat, warmup=1)
+                pipe.render(camera, algos=(algo,))
                 est = pipe.read_ao("filtered", algo=algo)
                 truth = view.truth[REGISTRY[algo].truth]
                 shipped = metrics.evaluate(est, truth, view.mask, with_flip=False)
@@ -126,16 +128,13 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
                 cal_ao = metrics.evaluate(
                     est, ao, view.mask, gain=metrics.fit_gain(est, ao, view.mask), with_flip=False
                 )
-                total, _, _, passes = sweep.algo_time(timing, algo)
+                profiles.append((params, (algo,)))
                 rows.append(
                     {
                         "algo": algo,
                         "n": n,
                         "R": radius,
                         "settings": settings,
-                        "ao_ms": passes[f"{algo}.ao"],
-                        "time_ms": total,
-                        "gbuffer_ms": timing.passes["gbuffer"].median_ms,
                         "rmse": shipped.rmse,
                         "cal_rmse": cal.rmse,
                         "gain": gain,
@@ -144,10 +143,28 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
                         "signed": shipped.signed,
                     }
                 )
-                log(
-                    f"  {algo:8s} N={n:2d} R={radius} ao {rows[-1]['ao_ms']:7.1f} ms  ao+filter "
-                    f"{total:7.1f} ms  RMSE {shipped.rmse:.4f}  cal {cal.rmse:.4f}"
-                )
+        # Every point timed round-robin (one frame of each per round), so the ratios compare
+        # points measured in the same minutes; each point's spread is its min-max over rounds.
+        t0 = time.perf_counter()
+        timed = time_profiles(
+            pipe, camera, [p for p, _ in profiles], [a for _, a in profiles], repeat, warmup=1
+        )
+        log(f"  timed {len(rows)} points x {repeat} rounds: {time.perf_counter() - t0:.0f} s")
+        for r, (timing, _io) in zip(rows, timed, strict=True):
+            algo = r["algo"]
+            total, lo, hi, passes = sweep.algo_time(timing, algo)
+            r.update(
+                ao_ms=passes[f"{algo}.ao"],
+                time_ms=total,
+                time_min_ms=lo,
+                time_max_ms=hi,
+                gbuffer_ms=timing.passes["gbuffer"].median_ms,
+            )
+            log(
+                f"  {algo:8s} N={r['n']:2d} R={r['R']} ao {r['ao_ms']:7.1f} ms  ao+filter "
+                f"{total:7.1f} ms ({lo:.1f}-{hi:.1f})  RMSE {r['rmse']:.4f}  "
+                f"cal {r['cal_rmse']:.4f}"
+            )
         # A Pareto plot of this case (calibrated RMSE), from the same points.
         pts = []
         for r in rows:
@@ -170,8 +187,8 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
                     r["algo"],
                     {"N": r["n"], "R": r["R"]},
                     r["time_ms"],
-                    r["time_ms"],
-                    r["time_ms"],
+                    r["time_min_ms"],
+                    r["time_max_ms"],
                     r["gbuffer_ms"],
                     {},
                     m,
@@ -291,8 +308,9 @@ def main(argv=None) -> int:
         f"## {args.title or 'Benchmark'}: {datetime.date.today().isoformat()}",
         "",
         f"- Machine: {machine()}",
-        f"- Renderer: {renderer} (timing: {method}; median of {args.repeat} frames after 1 "
-        "warm-up, every pass finished before and after)",
+        f"- Renderer: {renderer} (timing: {method}, every pass finished before and after; "
+        f"all points of a scene and size round-robin: 1 warm-up round, then the median of "
+        f"{args.repeat} rounds of one frame each)",
         f"- Truth: {args.rays} rays per pixel (each method against its own falloff); "
         "calibrated = one gain fitted on the same view",
         f"- Run: `PYTHONPATH=. python3 benchmarks/run.py --sizes {args.sizes} --rays "

@@ -223,3 +223,19 @@ def test_bench_json_with_floor_and_talk_table(gl, capsys):
     assert rows["xbox360"]["talk"]["ao_ms"] == 2.3
     for r in doc["talk_table"]:
         assert r["ao_ms"]["median_ms"] > 0 and r["filter_ms"]["median_ms"] > 0
+
+
+def test_time_profiles_renders_each_profile_with_its_own_algorithms(make_pipeline):
+    """Round-robin timing of points of different methods (benchmarks/run.py): each profile
+    times its own passes only, one sample per round."""
+    from app.analysis.bench import time_profiles
+
+    scene, cam = flat_plane()
+    pipe = make_pipeline(scene, SIZE, Params({**FULL}))
+    profiles = [Params({**FULL, "s": 4}), Params({**FULL, "vo_samples": 8})]
+    timed = time_profiles(pipe, cam, profiles, [("alchemy",), ("vo",)], repeat=3, warmup=1)
+    names = [sorted(n for n in t.passes if n != "gbuffer") for t, _ in timed]
+    assert names == [["alchemy.ao", "alchemy.filter"], ["vo.ao", "vo.filter"]]
+    assert all(t.passes["gbuffer"].runs == 3 for t, _ in timed)
+    with pytest.raises(ValueError, match="2 algorithm tuples for 1 profiles"):
+        time_profiles(pipe, cam, profiles[:1], [("alchemy",), ("vo",)], repeat=1)

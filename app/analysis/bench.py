@@ -131,10 +131,15 @@ def time_floors(pipe, camera, algos=("alchemy",), repeat: int = 5, warmup: int =
 
 def time_profiles(pipe, camera, profiles, algos=("alchemy",), repeat=5, warmup=1):
     """Time several parameter sets (``profiles``: Params) on one pipeline and camera,
-    interleaved: each round renders every profile once, timed. → one ``(Timing, io)`` per
-    profile, ``io`` its ``Pipeline.io_words_per_pixel`` of the last round."""
+    interleaved: each round renders every profile once, timed, so drift on a shared machine
+    lands on every profile alike instead of on whichever came last. ``algos``: the algorithms
+    every profile renders, or one tuple per profile. → one ``(Timing, io)`` per profile,
+    ``io`` its ``Pipeline.io_words_per_pixel`` of the last round."""
     if repeat < 1:
         raise ValueError(f"repeat = {repeat}: must be >= 1")
+    each = list(algos) if algos and not isinstance(algos[0], str) else [algos] * len(profiles)
+    if len(each) != len(profiles):
+        raise ValueError(f"{len(each)} algorithm tuples for {len(profiles)} profiles")
     software = is_software(pipe.ctx)
     timer = None if software else _GPUTimer(pipe.ctx)
     samples: list[dict[str, list[float]]] = [{} for _ in profiles]
@@ -143,9 +148,9 @@ def time_profiles(pipe, camera, profiles, algos=("alchemy",), repeat=5, warmup=1
         for i, params in enumerate(profiles):
             pipe.set_params(params)
             if k < warmup:
-                pipe.render(camera, algos=algos)
+                pipe.render(camera, algos=each[i])
                 continue
-            frame = pipe.render(camera, timed=True, algos=algos, gpu_timer=timer)
+            frame = pipe.render(camera, timed=True, algos=each[i], gpu_timer=timer)
             for name, ms in frame.times_ms.items():
                 samples[i].setdefault(name, []).append(ms)
             if k == warmup + repeat - 1:
