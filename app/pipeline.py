@@ -443,6 +443,35 @@ class Pipeline:
         _rebind(previous)
         return img
 
+    def images(self, views, textures, algo: str = "alchemy") -> None:
+        """Composite several views of the last frame of one size (not ``full``) in one pass,
+        each into its caller-owned RGBA8 texture (the GUI's views; CompositePass.run_views):
+        the same images as :meth:`image` gives one by one."""
+        for view in views:
+            if view not in VIEWS or view == "full":
+                raise ValueError(f"view {view!r}: one of {', '.join(VIEWS)} but full")
+        if self.frame is None:
+            raise RuntimeError("render() a frame before asking for its images")
+        if "lod" in views and algo != "alchemy":
+            raise ValueError(f"view 'lod' with algo {algo!r}: the shader LOD is Alchemy's only")
+        self._rendered(algo)
+        g = self.gbuffer
+        previous = self.ctx.fbo
+        self.composite.run_views(
+            views,
+            textures,
+            ao_raw=self._output(algo, "raw"),
+            ao_filtered=self._output(algo, "filtered"),
+            z=g.z,
+            normal=g.normal,
+            spp=self._output(algo, "spp"),
+            guard=self.guard,
+            camera_to_world=self.frame.view[:3, :3].T,
+            params=self.params,
+            env_key=self._gbuffer_serial,
+        )
+        _rebind(previous)
+
     def release(self) -> None:
         # Park the context on a framebuffer that outlives us: moderngl re-binds the bound
         # framebuffer after creating the next one, a GL error if that one was deleted.

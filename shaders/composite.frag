@@ -47,6 +47,18 @@ const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
 #ifndef ENV_WEIGHT
 #define ENV_WEIGHT 0
 #endif
+// EXTRA_VIEW_1..3: more views of the same size drawn by the same pass into colour attachments
+// 1..3 (STATIC_VIEW goes to attachment 0; −1 = none). The GUI composites the views on screen in
+// one pass: the fetches they share are made once, and there is one draw instead of several.
+#ifndef EXTRA_VIEW_1
+#define EXTRA_VIEW_1 -1
+#endif
+#ifndef EXTRA_VIEW_2
+#define EXTRA_VIEW_2 -1
+#endif
+#ifndef EXTRA_VIEW_3
+#define EXTRA_VIEW_3 -1
+#endif
 #ifndef ENV_FROM_TEXTURE
 #define ENV_FROM_TEXTURE 0
 #endif
@@ -69,7 +81,16 @@ uniform vec3 u_sky;                // L_s, sky radiance (upper hemisphere), line
 uniform vec3 u_ground;             // L_g, ground radiance (lower hemisphere), linear RGB, ≥ 0
 uniform vec3 u_background;         // L_bg, sky pixels' colour in the lit views, linear RGB, [0, 1]
 
-out vec4 o_colour;
+layout(location = 0) out vec4 o_colour;
+#if EXTRA_VIEW_1 >= 0
+layout(location = 1) out vec4 o_colour_1;
+#endif
+#if EXTRA_VIEW_2 >= 0
+layout(location = 2) out vec4 o_colour_2;
+#endif
+#if EXTRA_VIEW_3 >= 0
+layout(location = 3) out vec4 o_colour_3;
+#endif
 
 // sRGB encoding, 12.92·c below 0.0031308, else 1.055·c^(1/2.4) − 0.055, with the power as a
 // degree-6 polynomial in t = c^(1/4) (two square roots), fitted on [0.0031308, 1]: within
@@ -106,24 +127,8 @@ vec3 lod_colour(float spp) {
     return PALETTE[band];
 }
 
-void main() {
-    int view = STATIC_VIEW >= 0 ? STATIC_VIEW : u_view;
-    ivec2 px = ivec2(gl_FragCoord.xy) + u_offset_px;
-#if ENV_FROM_TEXTURE
-    float w = texelFetch(t_env, px, 0).r;
-    bool sky = w < 0.0;
-#else
-    bool sky = texelFetch(t_z, px, 0).r == 0.0;
-    float w = environment_weight(
-        normalize(u_camera_to_world * oct_decode(texelFetch(t_normal, px, 0).rg)));
-#endif
-#if ENV_WEIGHT
-    o_colour = vec4(sky ? -1.0 : w);
-    return;
-#endif
-    vec3 env = u_albedo * mix(u_ground, u_sky, w);
-    float a_raw = texelFetch(t_ao_raw, px, 0).r;
-    float a_f = texelFetch(t_ao_filtered, px, 0).r;
+// The sRGB colour of one view at px, from what main fetched (a constant view folds the rest).
+vec4 view_colour(int view, ivec2 px, bool sky, float a_raw, float a_f, vec3 env) {
     vec3 c;
     if (view == VIEW_RAW) {
         c = vec3(a_raw);
@@ -146,5 +151,35 @@ void main() {
             c = vec3(0.15, 0.35, 1.0);
         }
     }
-    o_colour = vec4(srgb_encode(c), 1.0);
+    return vec4(srgb_encode(c), 1.0);
+}
+
+void main() {
+    int view = STATIC_VIEW >= 0 ? STATIC_VIEW : u_view;
+    ivec2 px = ivec2(gl_FragCoord.xy) + u_offset_px;
+#if ENV_FROM_TEXTURE
+    float w = texelFetch(t_env, px, 0).r;
+    bool sky = w < 0.0;
+#else
+    bool sky = texelFetch(t_z, px, 0).r == 0.0;
+    float w = environment_weight(
+        normalize(u_camera_to_world * oct_decode(texelFetch(t_normal, px, 0).rg)));
+#endif
+#if ENV_WEIGHT
+    o_colour = vec4(sky ? -1.0 : w);
+    return;
+#endif
+    vec3 env = u_albedo * mix(u_ground, u_sky, w);
+    float a_raw = texelFetch(t_ao_raw, px, 0).r;
+    float a_f = texelFetch(t_ao_filtered, px, 0).r;
+    o_colour = view_colour(view, px, sky, a_raw, a_f, env);
+#if EXTRA_VIEW_1 >= 0
+    o_colour_1 = view_colour(EXTRA_VIEW_1, px, sky, a_raw, a_f, env);
+#endif
+#if EXTRA_VIEW_2 >= 0
+    o_colour_2 = view_colour(EXTRA_VIEW_2, px, sky, a_raw, a_f, env);
+#endif
+#if EXTRA_VIEW_3 >= 0
+    o_colour_3 = view_colour(EXTRA_VIEW_3, px, sky, a_raw, a_f, env);
+#endif
 }

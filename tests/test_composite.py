@@ -125,6 +125,7 @@ def test_srgb_encoding_matches_the_exact_curve(ctx, programs):
     nrm = ctx.texture((w, h), 2, dtype="nu2")
     spp = float_texture(ctx, (w, h), 1)
     comp = CompositePass(ctx, programs)
+    previous = ctx.fbo  # bound again below: the pass's own target is released with it
     try:
         img = comp.run(
             "raw",
@@ -138,6 +139,7 @@ def test_srgb_encoding_matches_the_exact_curve(ctx, programs):
             params=Params(),
         )[::-1, :, 0].astype(np.float64)  # row 0 = top: back to the texture's rows
     finally:
+        previous.use()
         comp.release()
         for t in (ao, z, nrm, spp):
             t.release()
@@ -148,3 +150,42 @@ def test_srgb_encoding_matches_the_exact_curve(ctx, programs):
     near_boundary = np.abs(exact - np.floor(exact) - 0.5) < 0.01
     assert np.all(off[~near_boundary] == 0)
     assert off.mean() < 1e-3
+
+
+@pytest.mark.parametrize(
+    "views", [["raw", "filtered", "lit"], ["env", "lod", "lit", "raw"], ["filtered"]]
+)
+def test_views_in_one_pass_are_the_views_one_by_one(make_pipeline, stage, ctx, views):
+    scene, size, camera, params = stage
+    pipe = make_pipeline(scene, size, params)
+    pipe.render(camera)
+    w, h = pipe.view_size(views[0])
+    textures = [ctx.texture((w, h), 4, dtype="f1") for _ in views]
+    try:
+        pipe.images(views, textures)
+        assert ctx.error == "GL_NO_ERROR", "images"
+        for view, tex in zip(views, textures, strict=True):
+            got = np.frombuffer(tex.read(), np.uint8).reshape(h, w, 4)[::-1, :, :3]
+            np.testing.assert_array_equal(got, pipe.image(view), err_msg=view)
+            np.testing.assert_array_equal(got, direct(pipe, view), err_msg=view)
+    finally:
+        for t in textures:
+            t.release()
+
+
+def test_views_in_one_pass_refuse_what_one_pass_cannot_draw(make_pipeline, stage, ctx):
+    scene, size, camera, params = stage
+    pipe = make_pipeline(scene, size, params)
+    pipe.render(camera)
+    tex = [ctx.texture(pipe.view_size("raw"), 4, dtype="f1") for _ in range(5)]
+    try:
+        with pytest.raises(ValueError, match="1 to 4"):
+            pipe.images(["raw", "filtered", "lit", "env", "lod"], tex)
+        with pytest.raises(ValueError, match="but full"):
+            pipe.images(["raw", "full"], tex[:2])
+        with pytest.raises(ValueError, match="targets"):
+            small = ctx.texture((8, 8), 4, dtype="f1")
+            pipe.images(["raw"], [small])
+    finally:
+        for t in tex:
+            t.release()

@@ -52,7 +52,7 @@ from app.gl.programs import ProgramCache, ShaderCompileError
 from app.gl.shader_source import ShaderSourceError
 from app.gui.param_ui import define_neighbours, defines_key
 from app.params import TABLE, ParamError, Params
-from app.passes.composite import VIEW_TITLES
+from app.passes.composite import VIEW_TITLES, VIEWS_PER_PASS
 from app.pipeline import Pipeline
 
 PREVIEW_SCALES = (1 / 8, 1 / 6, 1 / 4, 1 / 3, 1 / 2)
@@ -322,27 +322,43 @@ class Renderer:
             return
         self.ctx.finish()
         t0 = self.clock()
+        # Views of one algorithm and size go through one composite pass, up to
+        # VIEWS_PER_PASS at a time (the full frame, a size of its own, alone).
+        groups: dict[tuple, list[str]] = {}
         for v in todo:
-            spec = SPECS[v]
             key = self._input_key(v)
             if key is not None and self._view_keys.get(v) == key and v in self.textures:
                 done.add(v)  # the image it shows is this frame's (σ dragged: env stays)
                 continue
-            try:
-                tex, fbo = self._target(v, view_size(self.shown, v))
-                self.shown.image(spec.view, algo=spec.algo, target=fbo)
-            except RENDER_ERRORS as exc:
-                self.error = f"{VIEWS.get(v, v)}: {exc}"
-                continue
-            finally:
-                _screen(self.ctx)
-            self._show(v, tex)
-            self._view_keys[v] = key
-            done.add(v)
+            spec = SPECS[v]
+            alone = (v,) if spec.view == "full" else ()
+            groups.setdefault((spec.algo, view_size(self.shown, v), alone), []).append(v)
+        for (algo, size, _), group in groups.items():
+            for i in range(0, len(group), VIEWS_PER_PASS):
+                self._composite_group(algo, size, group[i : i + VIEWS_PER_PASS])
         self.ctx.finish()
         ms = (self.clock() - t0) * 1e3
         self.stats.composite_ms += ms
         self.update_composite_ms += ms
+
+    def _composite_group(self, algo: str, size, group: list[str]) -> None:
+        """One composite pass for views of ``algo`` at ``size`` into their textures."""
+        try:
+            targets = [self._target(v, size) for v in group]
+            if len(group) == 1 and SPECS[group[0]].view == "full":
+                self.shown.image("full", algo=algo, target=targets[0][1])
+            else:
+                views = [SPECS[v].view for v in group]
+                self.shown.images(views, [tex for tex, _ in targets], algo=algo)
+        except RENDER_ERRORS as exc:
+            self.error = f"{', '.join(VIEWS.get(v, v) for v in group)}: {exc}"
+            return
+        finally:
+            _screen(self.ctx)
+        for v, (tex, _) in zip(group, targets, strict=True):
+            self._show(v, tex)
+            self._view_keys[v] = self._input_key(v)
+            self._composited.add(v)
 
     def _input_key(self, view: str) -> tuple | None:
         """What an AO-free view's image follows from (None: everything, re-composite)."""

@@ -39,6 +39,12 @@ LOD_PALETTE = (
 )
 
 
+# Views one composite pass can draw at once (composite.frag's STATIC_VIEW and EXTRA_VIEW_1..3;
+# GL guarantees 8 colour attachments).
+VIEWS_PER_PASS = 4
+MRT_KEPT = 8  # groups of view textures whose framebuffers run_views keeps
+
+
 def view_define(view: str) -> str:
     """The GLSL name of a view id: "lod" → VIEW_LOD."""
     return f"VIEW_{view.upper()}"
@@ -62,6 +68,8 @@ class CompositePass:
         # The lit views' environment weight w of the last G-buffer (ENV_WEIGHT in
         # composite.frag): (texture, framebuffer, the key it was drawn for).
         self._env: tuple | None = None
+        # run_views' framebuffers, one per group of caller textures, oldest first.
+        self._mrt: dict[tuple[int, ...], tuple] = {}
 
     def _target(self, size):
         t = self._targets.get(size)
@@ -97,18 +105,91 @@ class CompositePass:
         environment's blend weight w from a texture kept for that key, drawn when the key
         changes, instead of rebuilding it from the normals on every call: the same floats, so
         the same image, and a σ drag composites the lit view for under half the work."""
-        env = None
-        if env_key is not None and view in ("lit", "full"):
-            env = self.environment_weight(z, normal, camera_to_world, env_key)
-        full_w, full_h = z.size
-        if view == "full":
-            size, offset = (full_w, full_h), 0
-        else:
-            size, offset = (full_w - 2 * guard, full_h - 2 * guard), guard
+        size = self.view_size(view, z.size, guard)
         if target is not None and tuple(target.size) != size:
             raise ValueError(f"composite target {target.size}, the {view} view is {size}")
         fbo = target if target is not None else self._target(size)[1]
-        defs = {**defines(), "STATIC_VIEW": VIEWS[view], "ENV_FROM_TEXTURE": int(env is not None)}
+        inputs = (ao_raw, ao_filtered, z, normal, spp, guard, camera_to_world, params, env_key)
+        self._draw((view,), fbo, *inputs)
+        if target is not None:
+            return None
+        img = np.frombuffer(fbo.read(components=3), dtype=np.uint8).reshape(size[1], size[0], 3)
+        return img[::-1].copy()
+
+    def run_views(
+        self,
+        views,
+        textures,
+        *,
+        ao_raw,
+        ao_filtered,
+        z,
+        normal,
+        spp,
+        guard: int,
+        camera_to_world: np.ndarray,
+        params,
+        env_key=None,
+    ) -> None:
+        """Composite up to :data:`VIEWS_PER_PASS` views of one size (not ``full``) in one pass,
+        each into its caller-owned RGBA8 texture (the GUI's views): the fetches they share are
+        made once. The same image per view as :meth:`run` (tested)."""
+        views, textures = list(views), list(textures)
+        if not 1 <= len(views) <= VIEWS_PER_PASS or len(textures) != len(views):
+            raise ValueError(f"{len(views)} views, {len(textures)} textures: 1 to 4 of each")
+        sizes = {self.view_size(v, z.size, guard) for v in views}
+        if "full" in views and len(views) > 1 or len(sizes) != 1:
+            raise ValueError(f"views {views} differ in size: composite them apart")
+        size = sizes.pop()
+        if any(tuple(t.size) != size for t in textures):
+            raise ValueError(
+                f"composite targets {[t.size for t in textures]}, the views are {size}"
+            )
+        # Keyed by the texture objects themselves (held here, so an id is not reused while
+        # its entry lives; a GL name could be, once the caller releases a texture).
+        key = tuple(id(t) for t in textures)
+        entry = self._mrt.pop(key, None)
+        if entry is None:
+            while len(self._mrt) >= MRT_KEPT:  # the oldest group: a size the GUI left
+                self._mrt.pop(next(iter(self._mrt)))[0].release()
+            entry = (self.ctx.framebuffer(color_attachments=textures), tuple(textures))
+        self._mrt[key] = entry  # most recent last
+        fbo = entry[0]
+        inputs = (ao_raw, ao_filtered, z, normal, spp, guard, camera_to_world, params, env_key)
+        self._draw(tuple(views), fbo, *inputs)
+
+    @staticmethod
+    def view_size(view: str, full_size, guard: int) -> tuple[int, int]:
+        """(w, h) of a view's image: ``full`` keeps the guard band, the others crop it."""
+        w, h = full_size
+        return (w, h) if view == "full" else (w - 2 * guard, h - 2 * guard)
+
+    def _draw(
+        self,
+        views,
+        fbo,
+        ao_raw,
+        ao_filtered,
+        z,
+        normal,
+        spp,
+        guard,
+        camera_to_world,
+        params,
+        env_key,
+    ) -> None:
+        env = None
+        if env_key is not None and any(v in ("lit", "full") for v in views):
+            env = self.environment_weight(z, normal, camera_to_world, env_key)
+        full_w, full_h = z.size
+        offset = 0 if views[0] == "full" else guard
+        defs = {
+            **defines(),
+            "STATIC_VIEW": VIEWS[views[0]],
+            "ENV_FROM_TEXTURE": int(env is not None),
+        }
+        for i, v in enumerate(views[1:], start=1):
+            defs[f"EXTRA_VIEW_{i}"] = VIEWS[v]
         prog = self.programs.get("fullscreen.vert", "composite.frag", defs)
         for unit, t in enumerate((ao_raw, ao_filtered, z, normal, spp, env)):
             if t is not None:
@@ -122,7 +203,7 @@ class CompositePass:
                 "t_normal": 3,
                 "t_spp": 4,
                 "t_env": 5,
-                "u_view": VIEWS[view],
+                "u_view": VIEWS[views[0]],
                 "u_offset_px": (offset, offset),
                 "u_full_size_px": (full_w, full_h),
                 "u_crop_px": guard,
@@ -137,10 +218,6 @@ class CompositePass:
         )
         fbo.use()
         self.quad.draw(prog.program)
-        if target is not None:
-            return None
-        img = np.frombuffer(fbo.read(components=3), dtype=np.uint8).reshape(size[1], size[0], 3)
-        return img[::-1].copy()
 
     def environment_weight(self, z, normal, camera_to_world, key) -> moderngl.Texture:
         """The lit views' environment blend weight w = ½ + ½·n_y (world normal) for the
@@ -181,6 +258,9 @@ class CompositePass:
 
     def release(self) -> None:
         self._release_env()
+        for fbo, _ in self._mrt.values():
+            fbo.release()
+        self._mrt.clear()
         for tex, fbo in self._targets.values():
             fbo.release()
             tex.release()
