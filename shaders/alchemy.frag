@@ -56,6 +56,7 @@ uniform float u_proj_scale;       // proj_scale, px per m at unit distance: H/(2
 uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px, ≥ 0
 uniform float u_r_full_px;        // r′_full: all B bands from here (LOD), px, ≥ 1
 uniform float u_r_max_px;         // r′_max: near-plane clamp of r′, px, ≥ 1
+uniform int u_no_unroll;          // 0: hides the tap loop's bound from the compiler (below); any value ≥ 0 is the same loop
 uniform float u_rotation;         // φ₀: a frame's offset added to every pixel's φ, rad, [0, 2π); 0 = none
 // Per band count b = 1..B: the n_b-tap spiral's turn between taps Δ_b = 2π·τ_{n_b}/n_b as
 // (cos Δ_b, sin Δ_b, cos Δ_b/2, sin Δ_b/2) (app/derived.py spiral_steps; lib/alchemy_core.glsl)
@@ -102,7 +103,11 @@ void main() {
     float r2 = u_r * u_r;                                      // H(r − ‖v‖) with RADIUS_CUTOFF
     float sum = 0.0;
 #endif
-    for (int i = 0; i < SAMPLES; ++i) {
+    // The bound is SAMPLES + u_no_unroll (0), not SAMPLES: with a bound it can see, the
+    // compiler unrolls the loop, and llvmpipe then runs all s taps of every pixel under a
+    // mask, so the LOD's fewer taps far away saved nothing (SampleBuilding at 1280x720,
+    // s = 12: 79 ms unrolled, 36 ms not). The break at n ends it; an unset uniform is 0.
+    for (int i = 0; i < SAMPLES + u_no_unroll; ++i) {
         if (i >= n) {
             break;
         }

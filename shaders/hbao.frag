@@ -37,6 +37,7 @@ uniform float u_angle_bias_rad;   // θ_b, angle bias, rad, [0, 80°]
 uniform float u_attenuation;      // a, falloff W(r) = 1 − a·r²/R², [0, 1]
 uniform float u_contrast;         // c, contrast, [0, 10]
 uniform float u_max_radius_px;    // r′_max, clamp of the projected radius r′, px, ≥ 1
+uniform int u_no_unroll;          // 0: hides the step loop's bound from the compiler (below); any value ≥ 0 is the same loop
 uniform float u_rotation;         // φ₀: a frame's offset added to every pixel's α, rad, [0, 2π); 0 = none
 
 layout(location = 0) out vec2 o_ao;
@@ -81,7 +82,9 @@ void main() {
         float sin_h = hbao_start_sin(t_i, u_angle_bias_rad);
 #endif
         float ao = 0.0;
-        for (int j = 1; j <= HBAO_STEPS; ++j) {
+        // HBAO_STEPS + u_no_unroll (0), as alchemy.frag's taps: an unrolled loop would take
+        // every step of every pixel under a mask on llvmpipe, however few the radius allows.
+        for (int j = 1; j <= HBAO_STEPS + u_no_unroll; ++j) {
             if (float(j) > steps) {
                 break;
             }

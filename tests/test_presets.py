@@ -205,6 +205,7 @@ def shader_inputs(doc, width, height, fov_y_deg):
             "u_r_full_px": float(lod["r_full_px"]) * px,
             "u_r_max_px": float(lod["r_max_px"]) * px,
             "u_rotation": 0.0,
+            "u_no_unroll": 0,
             "u_spiral": [
                 [math.cos(d), math.sin(d), math.cos(d / 2), math.sin(d / 2)]
                 for d in (

@@ -39,6 +39,7 @@ def uniforms(
         "u_r_full_px": float(params["r_full_px"]) * px_scale,
         "u_r_max_px": float(params["r_max_px"]) * px_scale,
         "u_rotation": float(rotation),  # φ₀ (rad): a frame's offset (Pipeline.render)
+        "u_no_unroll": 0,  # the loop's bound hidden from the compiler (see the shader)
         "u_spiral": spiral_steps(params["s"], params["max_bands"]),
     }
 

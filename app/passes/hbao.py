@@ -41,6 +41,7 @@ def uniforms(
         "u_contrast": float(params["hbao_contrast"]),
         "u_max_radius_px": float(params["hbao_max_radius_px"]) * px_scale,
         "u_rotation": float(rotation),  # φ₀ (rad): a frame's offset (Pipeline.render)
+        "u_no_unroll": 0,  # the loop's bound hidden from the compiler (see the shader)
     }
 
 
