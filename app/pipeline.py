@@ -424,24 +424,26 @@ class Pipeline:
             raise RuntimeError("render() a frame before asking for its image")
         if view == "lod" and algo != "alchemy":
             raise ValueError(f"view 'lod' with algo {algo!r}: the shader LOD is Alchemy's only")
-        self._rendered(algo)
-        g = self.gbuffer
         previous = self.ctx.fbo
-        img = self.composite.run(
-            view,
-            ao_raw=self._output(algo, "raw"),
-            ao_filtered=self._output(algo, "filtered"),
-            z=g.z,
-            normal=g.normal,
-            spp=self._output(algo, "spp"),
-            guard=self.guard,
-            camera_to_world=self.frame.view[:3, :3].T,
-            params=self.params,
-            target=target,
-            env_key=self._gbuffer_serial,
-        )
+        img = self.composite.run(view, target=target, **self._composite_inputs(algo))
         _rebind(previous)
         return img
+
+    def _composite_inputs(self, algo: str) -> dict:
+        """What the composite pass reads of the last frame for ``algo``'s views."""
+        self._rendered(algo)
+        g = self.gbuffer
+        return {
+            "ao_raw": self._output(algo, "raw"),
+            "ao_filtered": self._output(algo, "filtered"),
+            "z": g.z,
+            "normal": g.normal,
+            "spp": self._output(algo, "spp"),
+            "guard": self.guard,
+            "camera_to_world": self.frame.view[:3, :3].T,
+            "params": self.params,
+            "env_key": self._gbuffer_serial,
+        }
 
     def images(self, views, textures, algo: str = "alchemy") -> None:
         """Composite several views of the last frame of one size (not ``full``) in one pass,
@@ -454,22 +456,8 @@ class Pipeline:
             raise RuntimeError("render() a frame before asking for its images")
         if "lod" in views and algo != "alchemy":
             raise ValueError(f"view 'lod' with algo {algo!r}: the shader LOD is Alchemy's only")
-        self._rendered(algo)
-        g = self.gbuffer
         previous = self.ctx.fbo
-        self.composite.run_views(
-            views,
-            textures,
-            ao_raw=self._output(algo, "raw"),
-            ao_filtered=self._output(algo, "filtered"),
-            z=g.z,
-            normal=g.normal,
-            spp=self._output(algo, "spp"),
-            guard=self.guard,
-            camera_to_world=self.frame.view[:3, :3].T,
-            params=self.params,
-            env_key=self._gbuffer_serial,
-        )
+        self.composite.run_views(views, textures, **self._composite_inputs(algo))
         _rebind(previous)
 
     def release(self) -> None:

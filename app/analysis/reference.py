@@ -622,6 +622,29 @@ def _key(scene, position, normal, view, proj, ref: Reference, rays: int) -> str:
     return digest(key_fields(scene, view, proj, ref, rays), position, normal)
 
 
+def trace_to(ref, rays: int, pass_rays: int, desc: str, progress, each_pass=None) -> None:
+    """Step an accumulator (Reference, or the depth-buffer truth's) to ``rays`` rays per pixel
+    in passes of ``pass_rays``, with a progress bar (``progress``: None = only on a terminal)
+    and ``each_pass(rays_done, rays)`` after each pass (the GUI's progress and cancel)."""
+    bar = tqdm(
+        total=max(1, ref.pixels * int(rays)),
+        desc=desc,
+        file=sys.stderr,
+        disable=None if progress is None else not progress,  # None: off unless a terminal
+        unit="ray",
+        unit_scale=True,  # 1.2M/4.5M [00:01<00:02, 1.1Mray/s]
+        dynamic_ncols=True,
+    )
+    pass_rays = max(1, int(pass_rays))
+    try:
+        while ref.rays_done < rays:
+            ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
+            if each_pass is not None:
+                each_pass(ref.rays_done, int(rays))
+    finally:
+        bar.close()
+
+
 def compute(
     scene,
     position: np.ndarray,
@@ -683,23 +706,8 @@ def compute(
                     stacklevel=2,
                 )
             ref = make(ref.tracer)  # a fresh accumulator; keep the built BVH
-    bar = tqdm(
-        total=max(1, ref.pixels * int(rays)),
-        desc=f"reference {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays",
-        file=sys.stderr,
-        disable=None if progress is None else not progress,  # None: off unless a terminal
-        unit="ray",
-        unit_scale=True,  # 1.2M/4.5M [00:01<00:02, 1.1Mray/s]
-        dynamic_ncols=True,
-    )
-    pass_rays = max(1, int(pass_rays))
-    try:
-        while ref.rays_done < rays:
-            ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
-            if each_pass is not None:
-                each_pass(ref.rays_done, int(rays))
-    finally:
-        bar.close()
+    desc = f"reference {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays"
+    trace_to(ref, rays, pass_rays, desc, progress, each_pass)
     if path is not None:
         _save(path, ref, ref.trace_seconds)
     return _result(ref, ref.trace_seconds, False, path)

@@ -49,14 +49,12 @@ the guard, T, the step cap and :data:`SCREEN_VERSION`.
 from __future__ import annotations
 
 import math
-import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from app.analysis import reference
 
@@ -413,23 +411,8 @@ def compute(
                     stacklevel=2,
                 )
             ref = make(field)
-    bar = tqdm(
-        total=max(1, ref.pixels * int(rays)),
-        desc=f"screen truth {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays T={T:.3g}",
-        file=sys.stderr,
-        disable=None if progress is None else not progress,
-        unit="ray",
-        unit_scale=True,
-        dynamic_ncols=True,
-    )
-    pass_rays = max(1, int(pass_rays))
-    try:
-        while ref.rays_done < rays:
-            ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
-            if each_pass is not None:
-                each_pass(ref.rays_done, int(rays))
-    finally:
-        bar.close()
+    desc = f"screen truth {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays T={T:.3g}"
+    reference.trace_to(ref, rays, pass_rays, desc, progress, each_pass)
     if path is not None:
         reference._save(path, ref, ref.trace_seconds)  # atomic, as the world reference's
     return _result(ref, field, ref.trace_seconds, False, path)

@@ -109,31 +109,20 @@ class CompositePass:
         if target is not None and tuple(target.size) != size:
             raise ValueError(f"composite target {target.size}, the {view} view is {size}")
         fbo = target if target is not None else self._target(size)[1]
-        inputs = (ao_raw, ao_filtered, z, normal, spp, guard, camera_to_world, params, env_key)
-        self._draw((view,), fbo, *inputs)
+        inputs = dict(ao_raw=ao_raw, ao_filtered=ao_filtered, z=z, normal=normal, spp=spp)
+        inputs.update(guard=guard, camera_to_world=camera_to_world, params=params)
+        self._draw((view,), fbo, env_key=env_key, **inputs)
         if target is not None:
             return None
         img = np.frombuffer(fbo.read(components=3), dtype=np.uint8).reshape(size[1], size[0], 3)
         return img[::-1].copy()
 
-    def run_views(
-        self,
-        views,
-        textures,
-        *,
-        ao_raw,
-        ao_filtered,
-        z,
-        normal,
-        spp,
-        guard: int,
-        camera_to_world: np.ndarray,
-        params,
-        env_key=None,
-    ) -> None:
+    def run_views(self, views, textures, **inputs) -> None:
         """Composite up to :data:`VIEWS_PER_PASS` views of one size (not ``full``) in one pass,
         each into its caller-owned RGBA8 texture (the GUI's views): the fetches they share are
-        made once. The same image per view as :meth:`run` (tested)."""
+        made once. ``inputs``: :meth:`run`'s keyword arguments but ``target``. The same image
+        per view as :meth:`run` (tested)."""
+        z, guard = inputs["z"], inputs["guard"]
         views, textures = list(views), list(textures)
         if not 1 <= len(views) <= VIEWS_PER_PASS or len(textures) != len(views):
             raise ValueError(f"{len(views)} views, {len(textures)} textures: 1 to 4 of each")
@@ -155,8 +144,7 @@ class CompositePass:
             entry = (self.ctx.framebuffer(color_attachments=textures), tuple(textures))
         self._mrt[key] = entry  # most recent last
         fbo = entry[0]
-        inputs = (ao_raw, ao_filtered, z, normal, spp, guard, camera_to_world, params, env_key)
-        self._draw(tuple(views), fbo, *inputs)
+        self._draw(tuple(views), fbo, **inputs)
 
     @staticmethod
     def view_size(view: str, full_size, guard: int) -> tuple[int, int]:
@@ -168,6 +156,7 @@ class CompositePass:
         self,
         views,
         fbo,
+        *,
         ao_raw,
         ao_filtered,
         z,
@@ -176,7 +165,7 @@ class CompositePass:
         guard,
         camera_to_world,
         params,
-        env_key,
+        env_key=None,
     ) -> None:
         env = None
         if env_key is not None and any(v in ("lit", "full") for v in views):
