@@ -7,3 +7,9 @@ SSIM, FLIP, gain calibration), ``heatmap`` (signed error maps with a colour bar)
 ``tune`` (the speed/accuracy trade and the cheapest settings), ``stability`` (the matrix of
 extremes).
 """
+
+# Interleaved timing rounds of sweep and tune (app/analysis/sweep.py's module doc). Here, not
+# in sweep.py, so that the commands' --help can show it without importing the pipeline. Nine,
+# not five: on the gear stage at 640x360 the same grid in opposite orders gave different
+# cheap ends of the front at 5 rounds and the same front at 9 (docs/speed-accuracy.md).
+ROUNDS = 9

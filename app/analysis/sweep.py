@@ -87,7 +87,12 @@ import numpy as np
 from tqdm import tqdm
 
 from app.algorithms import ALGOS, REGISTRY, owner_of
-from app.analysis import metrics, reference, screen_truth
+from app.analysis import (
+    ROUNDS,  # interleaved timing rounds per point (module doc)
+    metrics,
+    reference,
+    screen_truth,
+)
 from app.analysis.bench import time_passes
 from app.analysis.plot import plot_pareto
 from app.camera import Camera
@@ -99,7 +104,6 @@ CALIBRATION_ORBIT_DEG = 25.0
 METRICS = ("rmse", "calibrated_rmse")
 TRUTHS = ("world", "screen")  # the world-space reference, the depth-buffer truth (module doc)
 TRUTH_TITLES = {"world": "world truth", "screen": "depth-buffer truth"}
-ROUNDS = 5  # interleaved timing rounds per point (module doc)
 # Short names for the plot's labels of front points.
 SHORT = {
     "filter_radius": "R",

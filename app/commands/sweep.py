@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-ROUNDS = 5
+from app.analysis import ROUNDS  # light: the package's __init__ only
 
 
 def register(sub) -> None:
@@ -78,7 +78,7 @@ def register(sub) -> None:
     p.add_argument(
         "--rounds",
         type=int,
-        default=ROUNDS,  # app.analysis.sweep.ROUNDS, not imported here (slow to import)
+        default=ROUNDS,
         metavar="N",
         help="interleaved timing rounds: each times every point once, in the grid's order, "
         f"after one warm-up of each (default {ROUNDS})",

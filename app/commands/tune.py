@@ -22,6 +22,8 @@ import json
 import sys
 from pathlib import Path
 
+from app.analysis import ROUNDS  # light: the package's __init__ only
+
 
 def register(sub) -> None:
     from app.algorithms import ALGOS
@@ -85,10 +87,10 @@ def register(sub) -> None:
     p.add_argument(
         "--rounds",
         type=int,
-        default=5,  # app.analysis.sweep.ROUNDS, not imported here (slow to import)
+        default=ROUNDS,
         metavar="N",
         help="interleaved timing rounds: the settings of a search step (and at the end the "
-        "finalists) are each timed once per round (default 5)",
+        f"finalists) are each timed once per round (default {ROUNDS})",
     )
     p.add_argument(
         "--repeat",
