@@ -10,14 +10,14 @@ of the medians of the algorithm's own passes (AO, filter; at ``ao_scale = 0.5`` 
 half-resolution copy and the upsample), G-buffer excluded, on the first view, with its spread
 (min, max, quartiles q1 and q3, per pass and summed). Each search step scores its new
 neighbours (the ``warmup`` frames), then times them together with the current best in
-``rounds`` interleaved rounds (app.analysis.ROUNDS, 9) of ``repeat`` frames (1), each round timing every one of
-them once, so that slow drift of the machine lands on all of them alike. The error is the
-RMSE of the filtered AO against the truth of the method's own falloff (its registry entry's
-``truth``), pooled over every scene pixel of every view: sqrt(Σ (A − T)² / Σ N). The truth
-is traced once per view at the base r and cached on disk: by default (``truth="world"``) the
-world-space reference, with ``truth="screen"`` the depth-buffer truth of thickness T (default
-r; :mod:`app.analysis.screen_truth`), which leaves out what the screen cannot know
-(app/analysis/sweep.py).
+``rounds`` interleaved rounds (app.analysis.ROUNDS, 9) of ``repeat`` frames (1), each round
+timing every one of them once, so that slow drift of the machine lands on all of them alike.
+The error is the RMSE of the filtered AO against the truth of the method's own falloff (its
+registry entry's ``truth``), pooled over every scene pixel of every view:
+sqrt(Σ (A − T)² / Σ N). The truth is traced once per view at the base r and cached on disk:
+by default (``truth="world"``) the world-space reference, with ``truth="screen"`` the
+depth-buffer truth of thickness T (default r; :mod:`app.analysis.screen_truth`), which leaves
+out what the screen cannot know (app/analysis/sweep.py).
 
 **Costs compared by their spreads.** As on the sweep's front, two costs differ only where
 their interquartile ranges [q1, q3] do not overlap; among settings of overlapping cost the
