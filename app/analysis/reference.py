@@ -622,6 +622,28 @@ def _key(scene, position, normal, view, proj, ref: Reference, rays: int) -> str:
     return digest(key_fields(scene, view, proj, ref, rays), position, normal)
 
 
+def load_cached(path: Path, ref, rays: int, what: str) -> float | None:
+    """Fill the accumulator ``ref`` (Reference, or the depth-buffer truth's) from the cache
+    entry at ``path`` if it holds ``rays`` rays per pixel → its trace seconds. Else None: no
+    entry, or one that cannot serve (truncated, empty, foreign, another ray count: any defect
+    means recompute), which is said in one warning naming ``what`` and the file. After a
+    failed load ``ref`` may hold part of the entry: start from a fresh one."""
+    if not path.is_file():
+        return None
+    try:
+        seconds = _load(path, ref)
+        if ref.rays_done == int(rays):
+            return seconds
+        raise ValueError(f"it holds {ref.rays_done} rays per pixel, not {int(rays)}")
+    except Exception as e:
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        warnings.warn(
+            f"{path}: unreadable {what} cache ({type(e).__name__}: {why}); recomputing",
+            stacklevel=3,  # the caller of compute()
+        )
+        return None
+
+
 def trace_to(ref, rays: int, pass_rays: int, desc: str, progress, each_pass=None) -> None:
     """Step an accumulator (Reference, or the depth-buffer truth's) to ``rays`` rays per pixel
     in passes of ``pass_rays``, with a progress bar (``progress``: None = only on a terminal)
@@ -693,18 +715,10 @@ def compute(
     path = None
     if cache:
         path = cache_dir() / f"{_key(scene, position, normal, view, proj, ref, rays)}.npz"
+        seconds = load_cached(path, ref, rays, "reference")
+        if seconds is not None:
+            return _result(ref, seconds, True, path)
         if path.is_file():
-            try:
-                seconds = _load(path, ref)
-                if ref.rays_done == int(rays):
-                    return _result(ref, seconds, True, path)
-                raise ValueError(f"it holds {ref.rays_done} rays per pixel, not {int(rays)}")
-            except Exception as e:  # truncated, empty, foreign: any failure means recompute
-                why = str(e).splitlines()[0] if str(e) else type(e).__name__
-                warnings.warn(
-                    f"{path}: unreadable reference cache ({type(e).__name__}: {why}); recomputing",
-                    stacklevel=2,
-                )
             ref = make(ref.tracer)  # a fresh accumulator; keep the built BVH
     desc = f"reference {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays"
     trace_to(ref, rays, pass_rays, desc, progress, each_pass)

@@ -49,7 +49,6 @@ the guard, T, the step cap and :data:`SCREEN_VERSION`.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -397,20 +396,11 @@ def compute(
     if cache:
         key = _key(scene, position, normal, guard, view, proj, ref, field, rays)
         path = cache_dir() / f"{key}.npz"
+        seconds = reference.load_cached(path, ref, rays, "screen-truth")
+        if seconds is not None:
+            return _result(ref, field, seconds, True, path)
         if path.is_file():
-            try:  # the world reference's reader: any defect means recompute
-                seconds = reference._load(path, ref)
-                if ref.rays_done == int(rays):
-                    return _result(ref, field, seconds, True, path)
-                raise ValueError(f"it holds {ref.rays_done} rays per pixel, not {int(rays)}")
-            except Exception as e:
-                why = str(e).splitlines()[0] if str(e) else type(e).__name__
-                warnings.warn(
-                    f"{path}: unreadable screen-truth cache ({type(e).__name__}: {why}); "
-                    "recomputing",
-                    stacklevel=2,
-                )
-            ref = make(field)
+            ref = make(field)  # a fresh accumulator
     desc = f"screen truth {falloff} {ref.shape[1]}x{ref.shape[0]} {rays} rays T={T:.3g}"
     reference.trace_to(ref, rays, pass_rays, desc, progress, each_pass)
     if path is not None:
