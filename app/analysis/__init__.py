@@ -13,3 +13,7 @@ extremes).
 # not five: on the gear stage at 640x360 the same grid in opposite orders gave different
 # cheap ends of the front at 5 rounds and the same front at 9 (docs/speed-accuracy.md).
 ROUNDS = 9
+
+# Frames of rotated patterns averaged into a method's converged estimate (app/analysis/
+# errors.py's module doc); here for the same reason as ROUNDS.
+ROTATIONS = 16

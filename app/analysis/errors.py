@@ -47,7 +47,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from app.algorithms import ALGOS, REGISTRY
-from app.analysis import heatmap, metrics, reference, screen_truth
+from app.analysis import ROTATIONS, heatmap, metrics, reference, screen_truth
 from app.params import lookup
 from app.views import _font, caption, grid
 
@@ -85,7 +85,6 @@ PART_COLOURS = {
     "noise": (120, 190, 90),
     "filter": (90, 170, 220),
 }
-ROTATIONS = 16
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0  # 1/φ
 
 

@@ -15,11 +15,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from app.analysis import ROTATIONS  # light: the package's __init__ only
+
 # What errors writes into its folder (how earlier results are recognised).
 OUTPUTS = ("errors.json", "errors.png")
 DEFAULT_SIZE = (320, 180)
 DEFAULT_RAYS = 128
-DEFAULT_ROTATIONS = 16  # app.analysis.errors.ROTATIONS, not imported here (slow to import)
 
 
 def register(sub) -> None:
@@ -59,9 +60,9 @@ def register(sub) -> None:
     p.add_argument(
         "--rotations",
         type=int,
-        default=DEFAULT_ROTATIONS,
+        default=ROTATIONS,
         metavar="N",
-        help=f"frames averaged for the converged estimate (default {DEFAULT_ROTATIONS})",
+        help=f"frames averaged for the converged estimate (default {ROTATIONS})",
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     p.add_argument(
