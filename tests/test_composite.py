@@ -37,6 +37,18 @@ def direct(pipe, view: str) -> np.ndarray:
     )
 
 
+def assert_same_image(got: np.ndarray, want: np.ndarray, what: str = "") -> None:
+    """Two programs that do the same float arithmetic (the kept weight against the normal
+    decoded again, several views in one pass against one each) give the same image. Exact
+    here; on another CPU the compiler may contract a multiply-add in one program and not in
+    the other, so the bound is one 8-bit step at no more than 0.1 % of the pixels. A stale or
+    misplaced view differs by far more (the camera move below: most pixels, many steps)."""
+    assert got.shape == want.shape, what
+    d = np.abs(got.astype(np.int16) - want.astype(np.int16))
+    assert d.max() <= 1, f"{what}: off by {d.max()} steps"
+    assert (d > 0).mean() <= 1e-3, f"{what}: {(d > 0).mean():.2%} of the pixels differ"
+
+
 @pytest.mark.parametrize("view", ["lit", "full"])
 def test_the_kept_environment_gives_the_direct_image(make_pipeline, stage, view):
     scene, size, camera, params = stage
@@ -44,8 +56,7 @@ def test_the_kept_environment_gives_the_direct_image(make_pipeline, stage, view)
     pipe.render(camera)
     kept = pipe.image(view)
     assert pipe.composite._env is not None  # it went through the kept term
-    # The same floats in the same order on the same device: the same bytes.
-    np.testing.assert_array_equal(kept, direct(pipe, view))
+    assert_same_image(kept, direct(pipe, view), view)
     sky = pipe.read_gbuffer()[0][..., 3] == 0
     assert 0.05 < sky.mean() < 0.95  # the frame has both, so both branches are compared
 
@@ -84,7 +95,7 @@ def test_the_kept_term_follows_the_gbuffer_albedo_and_size(make_pipeline, stage)
     got = pipe.image("lit")
     fresh = make_pipeline(scene, size, darker)
     fresh.render(camera)
-    np.testing.assert_array_equal(got, fresh.image("lit"))
+    np.testing.assert_array_equal(got, fresh.image("lit"))  # the same programs: exact
     assert np.mean(got.astype(float)) < np.mean(first.astype(float)) - 1.0  # σ shows
 
     # ρ changed (the same G-buffer): the kept weight serves, ρ applies as it is read.
@@ -92,19 +103,19 @@ def test_the_kept_term_follows_the_gbuffer_albedo_and_size(make_pipeline, stage)
     pipe.set_params(pale)
     pipe.render(camera, reuse_gbuffer=True)
     got = pipe.image("lit")
-    np.testing.assert_array_equal(got, direct(pipe, "lit"))
+    assert_same_image(got, direct(pipe, "lit"), "rho changed")
 
     # The camera moved: a new G-buffer, a new term.
     moved = replace(camera, position=tuple(np.asarray(camera.position) * 0.8))
     pipe.render(moved, reuse_gbuffer=True)
-    np.testing.assert_array_equal(pipe.image("lit"), direct(pipe, "lit"))
+    assert_same_image(pipe.image("lit"), direct(pipe, "lit"), "camera moved")
 
     # Resized: a term of the new size.
     pipe.resize((160, 90))
     pipe.render(resolve_camera(scene, (160, 90)))
     img = pipe.image("lit")
     assert img.shape[:2] == (90, 160)
-    np.testing.assert_array_equal(img, direct(pipe, "lit"))
+    assert_same_image(img, direct(pipe, "lit"), "resized")
 
 
 def test_srgb_encoding_matches_the_exact_curve(ctx, programs):
@@ -166,8 +177,8 @@ def test_views_in_one_pass_are_the_views_one_by_one(make_pipeline, stage, ctx, v
         assert ctx.error == "GL_NO_ERROR", "images"
         for view, tex in zip(views, textures, strict=True):
             got = np.frombuffer(tex.read(), np.uint8).reshape(h, w, 4)[::-1, :, :3]
-            np.testing.assert_array_equal(got, pipe.image(view), err_msg=view)
-            np.testing.assert_array_equal(got, direct(pipe, view), err_msg=view)
+            assert_same_image(got, pipe.image(view), view)
+            assert_same_image(got, direct(pipe, view), view)
     finally:
         for t in textures:
             t.release()

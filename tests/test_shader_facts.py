@@ -220,7 +220,8 @@ def test_filter_gauss_default_is_the_default_radius_weights():
 
     defaults = in_file_defaults("bilateral.frag")
     radius = int(defaults["FILTER_RADIUS"])
-    assert numbers(defaults["FILTER_GAUSS"]) == gauss_weights(radius)
+    # rel 1e-8: the 9 digits written, whatever libm's last bit did to the exp behind them
+    assert numbers(defaults["FILTER_GAUSS"]) == pytest.approx(gauss_weights(radius), rel=1e-8)
     assert "u_gauss" not in text("bilateral.frag")  # one home: no uniform copy beside it
 
 
@@ -230,7 +231,8 @@ def test_vo_disk_default_is_the_default_count_disk():
     defaults = in_file_defaults("vo.frag")
     disk = disk_samples(int(defaults["VO_SAMPLES"]))
     got = np.array(numbers(defaults["VO_DISK"]), np.float32).reshape(-1, 2)
-    assert np.array_equal(got, disk)  # the float32 values, written exactly
+    # within a float32 step or two: libm's last bit in the cos and sin behind them may differ
+    np.testing.assert_allclose(got, disk, rtol=0, atol=2.5e-7)
     assert "u_disk" not in text("vo.frag")
 
 
