@@ -43,7 +43,8 @@ const vec3 LOD_PALETTE_DEFAULT[] = vec3[](
 // write w itself (R32F the size of the frame, guard band included; −1 on sky), which
 // app/passes/composite.py keeps per G-buffer. ENV_FROM_TEXTURE: 1 = the lit views read w from
 // t_env instead of rebuilding it from the normal (the GUI while σ is dragged): the same
-// floats through the same arithmetic, so the same image, for under half the work.
+// floats through the same arithmetic, so the same image (tests/test_composite.py), for under
+// half the work.
 #ifndef ENV_WEIGHT
 #define ENV_WEIGHT 0
 #endif

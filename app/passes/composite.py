@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import moderngl
 import numpy as np
 
@@ -52,11 +54,17 @@ def view_define(view: str) -> str:
 
 def defines() -> dict:
     """composite.frag's defines, from the tables above: the shader's in-file copies are only
-    defaults (tests/test_shader_facts.py fails if they drift from these)."""
-    return {
-        **{view_define(v): i for v, i in VIEWS.items()},
-        "LOD_PALETTE": vec3_array(LOD_PALETTE),
-    }
+    defaults (tests/test_shader_facts.py fails if they drift from these). A fresh dict of
+    text made once: every composite draw of every GUI frame asks for it."""
+    return dict(_defines())
+
+
+@functools.cache
+def _defines() -> tuple:
+    return (
+        *((view_define(v), i) for v, i in VIEWS.items()),
+        ("LOD_PALETTE", vec3_array(LOD_PALETTE)),
+    )
 
 
 class CompositePass:
@@ -103,8 +111,10 @@ class CompositePass:
         ``env_key``: what the G-buffer's content is (any hashable that changes when it does;
         Pipeline passes its G-buffer serial). With it, the lit views (lit, full) read the
         environment's blend weight w from a texture kept for that key, drawn when the key
-        changes, instead of rebuilding it from the normals on every call: the same floats, so
-        the same image, and a σ drag composites the lit view for under half the work."""
+        changes, instead of rebuilding it from the normals on every call: the same arithmetic,
+        so the same image (within one 8-bit step where a compiler contracts a multiply-add in
+        one program and not the other), and a σ drag composites the lit view for under half
+        the work."""
         size = self.view_size(view, z.size, guard)
         if target is not None and tuple(target.size) != size:
             raise ValueError(f"composite target {target.size}, the {view} view is {size}")
