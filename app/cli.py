@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from pathlib import Path
 
@@ -192,15 +193,22 @@ def cmd_params(_args) -> int:
 
 def default_out(out: Path = DEFAULT_OUT, say=print) -> Path:
     """``out``, unless a file there is not a PNG of ours: then the first free (or ours)
-    ``NAME-2.png``, ``NAME-3.png``… beside it, saying so. Never replaces another's file."""
+    ``NAME-2.png``, ``NAME-3.png``… beside it, saying so. Never replaces another's file, nor
+    writes through a symbolic link (into whatever folder it points to)."""
     from app.views import written_by_us
 
+    def taken(p: Path) -> bool:
+        if p.is_symlink():
+            return True
+        return p.exists() and not (p.is_file() and written_by_us(p))
+
     candidate, n = out, 1
-    while candidate.exists() and not (candidate.is_file() and written_by_us(candidate)):
+    while taken(candidate):
         n += 1
         candidate = out.with_name(f"{out.stem}-{n}{out.suffix}")
     if candidate != out:
-        say(f"{out} was not written by aostudio; writing {candidate} instead")
+        why = "is a symbolic link" if out.is_symlink() else "was not written by aostudio"
+        say(f"{out} {why}; writing {candidate} instead")
     return candidate
 
 
@@ -212,7 +220,8 @@ def cmd_default() -> int:
         from app.commands.gui import cmd_gui, parse_args
 
         return cmd_gui(parse_args([]))
-    out = default_out(DEFAULT_OUT.resolve())
+    # absolute, not resolve(): a link at out/sheet.png must not take the sheet elsewhere
+    out = default_out(Path(os.path.abspath(DEFAULT_OUT)))
     args = build_parser().parse_args(["render", "--view", "sheet", "--out", str(out)])
     return cmd_render(args)
 
@@ -279,6 +288,9 @@ def main(argv: list[str] | None = None) -> int:
         return 143
     finally:
         warnings.showwarning = shown
+        fileio = sys.modules.get("app.fileio")
+        if fileio is not None:  # a results folder the command left unfinished: the old run stays
+            fileio.abandon_all()
 
 
 if __name__ == "__main__":

@@ -19,11 +19,13 @@
 
 from __future__ import annotations
 
+import atexit
 import errno
 import glob
 import json
 import os
 import shutil
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -39,10 +41,11 @@ class OutputError(OSError):
     """An output that cannot be written. The message is one line: the path and why (and, for a
     failed write, that the previous file is unchanged)."""
 
-    def __init__(self, message: str, why: str | None = None):
+    def __init__(self, message: str, why: str | None = None, path: Path | None = None):
         super().__init__(message)
         self.message = message
         self.why = why or message  # the reason alone, for a caller that words it itself
+        self.path = path  # the file that could not be written, where there is one
 
     def __str__(self) -> str:
         return self.message
@@ -58,6 +61,7 @@ _REASONS = {
     errno.EISDIR: "is a folder",
     errno.ENAMETOOLONG: "file name too long",
     errno.EEXIST: "a file is in the way",
+    errno.EFBIG: "file too large (past the file size limit, ulimit -f)",
 }
 
 
@@ -246,7 +250,7 @@ def journal() -> Iterator[list[Path]]:
 def _write_failed(path: Path, exc: OSError) -> OutputError:
     kept = "the previous file is unchanged" if path.exists() else "nothing was written"
     why = reason(exc)
-    return OutputError(f"{path}: could not write it ({why}); {kept}", why)
+    return OutputError(f"{path}: could not write it ({why}); {kept}", why, path)
 
 
 def atomic_write(path: str | Path, write: Callable[[str], None], mode: int | None = None) -> Path:
@@ -254,7 +258,7 @@ def atomic_write(path: str | Path, write: Callable[[str], None], mode: int | Non
 
     On any failure, Ctrl-C and SIGTERM included, the temporary file is removed and ``path`` is
     untouched; an OSError becomes a one-line :class:`OutputError`."""
-    path = Path(path)
+    path = _redirected(Path(path))
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -302,15 +306,123 @@ def atomic_write_text(path: str | Path, text: str, mode: int | None = None) -> P
 
 # -- results folders -----------------------------------------------------------------------------
 
+LOCK_SUFFIX = ".aostudio-lock"
+STAGING_TAG = ".aostudio-new."  # .NAME.aostudio-new.<pid>: a run being built beside NAME
+OLD_TAG = ".aostudio-old."  # .NAME.aostudio-old.<pid>: the run replaced, until it is removed
+RENAME_EXCHANGE = 2  # renameat2(2) flag: swap two paths in one step
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the folders ``a`` and ``b`` atomically (Linux renameat2); False where the system
+    or the file system cannot, so the caller falls back to two renames."""
+    import ctypes
+
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    at_fdcwd = -100
+    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), str(a))
+
+
+def _files(root: Path) -> list[str]:
+    """Every non-folder entry under ``root``, as relative POSIX paths (links not followed)."""
+    out = []
+    for base, dirs, names in os.walk(root):
+        rel = Path(base).relative_to(root)
+        out += [(rel / n).as_posix() for n in names]
+        out += [(rel / d).as_posix() for d in dirs if os.path.islink(os.path.join(base, d))]
+    return sorted(out)
+
+
+def _manifest_files(folder: Path) -> set[str] | None:
+    """The files our manifest in ``folder`` lists (None: no manifest of ours there)."""
+    try:
+        doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict) or doc.get("tool") != TOOL:
+        return None
+    return {Path(f).as_posix() for f in doc.get("files", []) if isinstance(f, str)}
+
+
+def _remove_empty_dirs(root: Path, keep_root: bool = True) -> None:
+    for base, _dirs, _names in sorted(os.walk(root), key=lambda t: -len(Path(t[0]).parts)):
+        if keep_root and Path(base) == root:
+            continue
+        try:
+            os.rmdir(base)  # only if empty
+        except OSError:
+            pass
+
+
+def _unlink(path: Path) -> None:
+    try:
+        path.unlink()
+    except FileNotFoundError:
+        pass
+
+
+_open_folders: set[ResultsFolder] = set()
+_redirects: list[tuple[str, Path]] = []  # (target folder, its staging folder) while writing
+
+
+def _redirected(path: Path) -> Path:
+    """A path inside a results folder being written goes to its staging folder instead."""
+    if not _redirects:
+        return path
+    full = os.path.abspath(path)
+    for target, staging in _redirects:
+        if full.startswith(target + os.sep):
+            return staging / os.path.relpath(full, target)
+    return path
+
+
+def abandon_all() -> None:
+    """Give up every results folder this process left unfinished (the CLI calls it as a
+    command ends, whatever the ending; an ``atexit`` hook is the last resort): their staging
+    folders are removed, their locks released, the old runs stay as they were."""
+    for folder in list(_open_folders):
+        folder.abandon()
+
 
 class ResultsFolder:
-    """The ``--out DIR`` of a command that writes several files (compare, sweep, stability).
+    """The ``--out DIR`` of a command that writes several files (compare, sweep, stability,
+    errors, motion). DIR is the old run or the new one, file for file, never a mix.
 
-    ``outputs``: glob patterns (relative to the folder) of what the command writes, used to
-    recognise earlier results in a folder without a manifest (a run before manifests existed);
-    only files a manifest lists are ever removed, so an unrelated file never is. Call
-    :meth:`check` before the work, write through :func:`atomic_write` inside :meth:`writing`,
-    then :meth:`finish`."""
+    The pattern (app/commands/compare.py)::
+
+        folder = ResultsFolder(args.out, "compare", OUTPUTS, force=args.force)
+        folder.check()                      # before any work
+        ...                                 # the work
+        with folder.writing() as written:   # write every file under folder.path
+            run_compare(..., folder.path, ...)
+        folder.finish(written)              # swapped in; folder.path is args.out again
+
+    - :meth:`check`: DIR writable (and its parent, where the new run is built); a lock
+      (``.DIR.aostudio-lock`` beside it) so that a second run into DIR refuses in one line;
+      what a killed run left beside DIR cleaned up; earlier results refused unless ``force``.
+      ``outputs``: glob patterns of what the command writes, to recognise earlier results in
+      a folder without a manifest (a run before manifests existed).
+    - :meth:`writing`: the new run is built in the staging folder ``.DIR.aostudio-new.<pid>``
+      beside DIR (so on the same file system), which is :attr:`path` until :meth:`finish`;
+      a write through :func:`atomic_write` to a path under DIR inside the block lands there
+      too. An exception, Ctrl-C or SIGTERM in the block removes the staging folder.
+    - :meth:`finish`: writes the manifest ``.aostudio-results.json`` (every file of the new
+      run), moves the files of DIR that are not the old run's (those its manifest does not
+      list: a user's notes) into the new run, and swaps the new run in with one
+      rename(2) exchange (two renames where the file system has no exchange; a run killed
+      between them is put back by the next). The old run is then removed. Signals are held
+      from the moment the swap begins; one that came before it keeps the old run.
+    - Any ending before :meth:`finish` (an error, a signal, a return) leaves DIR as it was and
+      nothing of the new run behind; a SIGKILLed run's staging folder is removed by the next
+      run into DIR. :func:`abandon_all` does that for a process (the CLI calls it)."""
 
     def __init__(
         self,
@@ -326,8 +438,20 @@ class ResultsFolder:
         self.force = force
         self.what = what
         self.previous: list[Path] = []  # earlier results found by check()
-        self.listed: list[Path] = []  # those a manifest of ours lists: the ones finish() removes
+        self.listed: list[Path] = []  # those a manifest of ours lists: the old run's files
         self.previous_command: str | None = None
+        # The folder the swap replaces: DIR, or the folder a symlink DIR points to.
+        real = Path(os.path.abspath(self.folder))
+        if self.folder.is_symlink() and self.folder.is_dir():
+            real = Path(os.path.realpath(self.folder))
+        self.target = real
+        self.staging = real.parent / f".{real.name}{STAGING_TAG}{os.getpid()}"
+        self.path = self.folder  # where to write: the staging folder inside writing()
+        self._lock_fd: int | None = None
+        self._created: list[Path] = []  # folders check() created to hold the lock
+        self._existed = False
+
+    # -- naming and what is ours
 
     def _manifest(self) -> Path:
         return self.folder / MANIFEST
@@ -362,55 +486,325 @@ class ResultsFolder:
                 inside.append(p)
         return sorted(inside)
 
-    def check(self) -> None:
-        """Before the work: a writable folder, and no earlier results in it unless ``force``."""
-        check_folder(self.folder, self.what)
-        if not self.folder.is_dir():
-            return
-        self.listed = self._listed()
-        named = [Path(p) for pattern in self.outputs for p in glob.glob(str(self.folder / pattern))]
-        self.previous = self._inside([*self.listed, *named])
-        if self.previous and not self.force:
-            by = f"aostudio {self.previous_command}" if self.previous_command else "aostudio"
-            names = [str(p.relative_to(self.folder)) for p in self.previous if p.name != MANIFEST]
-            shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+    def final(self, path: str | Path) -> Path:
+        """Where a path written under :attr:`path` will be once the run is swapped in."""
+        p = Path(path)
+        try:
+            return self.folder / p.relative_to(self.staging)
+        except ValueError:
+            return p
+
+    # -- the lock
+
+    def _lock(self) -> None:
+        import fcntl
+
+        parent = self.target.parent
+        missing = []
+        p = parent
+        while not p.exists():
+            missing.append(p)
+            p = p.parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
             raise OutputError(
-                f"{self.what} {self.folder}: holds earlier results of {by} ({shown or MANIFEST});"
-                " pass --force to replace them, or choose another folder"
+                f"{self.what} {self.folder}: cannot create {parent} ({reason(exc)})"
+            ) from None
+        self._created = missing
+        lock = parent / f".{self.target.name}{LOCK_SUFFIX}"
+        for _ in range(20):
+            try:
+                fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            except OSError as exc:
+                self._remove_created()
+                raise OutputError(
+                    f"{self.what} {self.folder}: cannot create its lock {lock} ({reason(exc)})"
+                ) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                try:
+                    pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+                finally:
+                    os.close(fd)
+                raise OutputError(
+                    f"{self.what} {self.folder}: another aostudio run"
+                    f"{f' (process {pid})' if pid.isdigit() else ''} is writing it; wait for it "
+                    "to end, or choose another folder"
+                ) from None
+            try:  # the holder before us may have removed the file: lock the one that is there
+                if os.fstat(fd).st_ino == os.stat(lock).st_ino:
+                    os.ftruncate(fd, 0)
+                    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                    self._lock_fd, self._lock_path = fd, lock
+                    return
+            except OSError:
+                pass
+            os.close(fd)
+        raise OutputError(f"{self.what} {self.folder}: cannot take its lock {lock}")
+
+    def _unlock(self) -> None:
+        if self._lock_fd is None:
+            return
+        _unlink(self._lock_path)  # while still holding it (see _lock's inode test)
+        os.close(self._lock_fd)
+        self._lock_fd = None
+
+    def _remove_created(self) -> None:
+        for d in self._created:  # deepest first
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        self._created = []
+
+    # -- what a killed run left
+
+    def _leftovers(self, tag: str) -> list[Path]:
+        pattern = f".{glob.escape(self.target.name)}{tag}*"
+        return sorted(Path(p) for p in glob.glob(str(self.target.parent / pattern)))
+
+    def _recover(self) -> None:
+        """Under the lock: undo what a run killed mid-way (SIGKILL, power) left beside DIR."""
+        olds = self._leftovers(OLD_TAG)
+        if not self.target.exists() and olds:  # killed between the two renames of a swap
+            os.rename(olds[-1], self.target)
+            olds = olds[:-1]
+        for left in [*self._leftovers(STAGING_TAG), *olds]:
+            self._salvage(left)
+
+    def _salvage(self, left: Path) -> None:
+        """Remove a stale staging (or replaced) folder: our files go, anything else (a user's
+        file caught mid-way through a swap) goes back into DIR."""
+        if not left.is_dir() or left.is_symlink():
+            return
+        ours = _manifest_files(left)
+        theirs_kept = []
+        if ours is not None:
+            ours |= _manifest_files(self.target) or set()
+            ours.add(MANIFEST)
+        for rel in _files(left):
+            src = left / rel
+            if ours is None or rel in ours:
+                _unlink(src)
+                continue
+            dst = self.target / rel
+            try:
+                if dst.exists() or dst.is_symlink():
+                    theirs_kept.append(rel)
+                    continue
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                os.rename(src, dst)
+            except OSError:
+                theirs_kept.append(rel)
+        _remove_empty_dirs(left, keep_root=False)
+        if left.exists():
+            print(
+                f"aostudio: warning: {left} holds files an interrupted run could not put back "
+                f"into {self.folder} ({', '.join(theirs_kept[:3]) or 'folders'}); look at them",
+                file=sys.stderr,
             )
+        else:
+            print(
+                f"notice: removed {left}, left by an aostudio run that was killed", file=sys.stderr
+            )
+
+    # -- the steps
+
+    def check(self) -> None:
+        """Before the work: a writable folder, the lock, and no earlier results in it unless
+        ``force``."""
+        check_folder(self.folder, self.what)
+        if self.target.parent == self.target:
+            raise OutputError(f"{self.what} {self.folder}: give a folder below the root")
+        if self.target.is_dir():
+            try:
+                mount = os.stat(self.target).st_dev != os.stat(self.target.parent).st_dev
+            except OSError:
+                mount = False
+            if mount:
+                raise OutputError(
+                    f"{self.what} {self.folder}: is a mount point, and a new run is built beside "
+                    "its folder and swapped in; give a folder inside it"
+                )
+            _probe(self.target.parent, self.target.name, self.what, self.folder, 0)
+        self._existed = self.target.is_dir()
+        self._lock()
+        _open_folders.add(self)
+        try:
+            self._recover()
+            self._existed = self._existed or self.target.is_dir()
+            if not self._existed:
+                return
+            self.listed = self._listed()
+            named = [
+                Path(p) for pattern in self.outputs for p in glob.glob(str(self.folder / pattern))
+            ]
+            self.previous = self._inside([*self.listed, *named])
+            if self.previous and not self.force:
+                by = f"aostudio {self.previous_command}" if self.previous_command else "aostudio"
+                names = [
+                    str(p.relative_to(self.folder)) for p in self.previous if p.name != MANIFEST
+                ]
+                more = f" and {len(names) - 3} more" if len(names) > 3 else ""
+                raise OutputError(
+                    f"{self.what} {self.folder}: holds earlier results of {by} "
+                    f"({', '.join(names[:3]) + more or MANIFEST}); pass --force to replace them,"
+                    " or choose another folder"
+                )
+        except BaseException:
+            self.abandon()
+            raise
 
     @contextmanager
     def writing(self) -> Iterator[list[Path]]:
-        """Record what the command writes (every :func:`atomic_write` inside the block)."""
-        with journal() as written:
-            yield written
+        """Build the new run in the staging folder (:attr:`path`); record what is written."""
+        if self._lock_fd is None:
+            raise RuntimeError("ResultsFolder.writing() before check()")
+        try:
+            if self.staging.exists():
+                shutil.rmtree(self.staging)
+            self.staging.mkdir()
+        except OSError as exc:
+            self.abandon()
+            raise OutputError(
+                f"{self.what} {self.folder}: cannot create {self.staging} ({reason(exc)})"
+            ) from None
+        self.path = self.staging
+        entries = [(str(self.target), self.staging)]
+        if os.path.abspath(self.folder) != str(self.target):
+            entries.append((os.path.abspath(self.folder), self.staging))
+        _redirects.extend(entries)
+        try:
+            with journal() as written:
+                yield written
+        except OutputError as exc:
+            self.abandon()
+            if exc.path is None or not Path(exc.path).is_relative_to(self.staging):
+                raise
+            raise OutputError(
+                f"{self.what} {self.folder}: could not write "
+                f"{Path(exc.path).relative_to(self.staging)} ({exc.why}); {self._kept()}",
+                exc.why,
+            ) from None
+        except BaseException:
+            self.abandon()
+            raise
+        finally:
+            for entry in entries:
+                if entry in _redirects:
+                    _redirects.remove(entry)
 
-    def finish(self, written: Iterable[str | Path]) -> Path:
-        """Remove the earlier run's files that this run did not write again, then write the
-        manifest listing this run's files. Returns the manifest's path."""
-        root = self.folder.resolve()
-        mine = set()
-        for p in written:
-            rp = Path(p).resolve()
-            if rp.is_relative_to(root) and rp != root:
-                mine.add(rp)
-        manifest = self._manifest()
-        emptied = set()
-        for p in self.listed:
-            rp = p.resolve()
-            if rp in mine or p == manifest:
-                continue
-            try:
-                p.unlink()
-                emptied.add(p.parent)
-            except OSError:
-                pass
-        for d in sorted(emptied, key=lambda d: len(d.parts), reverse=True):
-            if d.resolve() != root:
+    def finish(self, written: Iterable[str | Path] = ()) -> Path:
+        """Swap the new run in (see the class); returns the manifest's path. ``written`` is
+        accepted for callers that pass the journal: the manifest lists every file built."""
+        from app.interrupts import deferred, raise_held
+
+        del written  # everything in the staging folder is this run's
+        if not self.staging.is_dir() or self._lock_fd is None:
+            raise RuntimeError("ResultsFolder.finish() without check() and writing()")
+        carried: list[tuple[Path, Path]] = []
+        swapped = False
+        try:
+            with deferred():
+                mine = [f for f in _files(self.staging) if f != MANIFEST]
+                doc = {"tool": TOOL, "command": self.command, "files": mine}
+                atomic_write_text(self.staging / MANIFEST, json.dumps(doc, indent=1) + "\n")
+                raise_held()
+                if self._existed and self.target.is_dir():
+                    old = {str(p.relative_to(self.folder).as_posix()) for p in self.listed}
+                    self._carry(Path("."), old | {MANIFEST}, set(mine), carried)
+                raise_held()  # the last moment a Ctrl-C keeps the old run
+                if not self.target.exists():
+                    os.rename(self.staging, self.target)
+                elif _exchange(self.staging, self.target):
+                    pass  # the staging path now holds the old run
+                else:
+                    aside = self.target.parent / f".{self.target.name}{OLD_TAG}{os.getpid()}"
+                    os.rename(self.target, aside)
+                    os.rename(self.staging, self.target)
+                    os.rename(aside, self.staging)
+                swapped = True
+                _fsync_dir(self.target.parent)
                 try:
-                    d.rmdir()  # only if empty
+                    self._remove_tree(self.staging)
+                except OSError:
+                    pass  # what is left of the old run is removed by abandon() or the next run
+        except BaseException as exc:
+            if not swapped:
+                for src, dst in reversed(carried):
+                    try:
+                        os.rename(dst, src)
+                    except OSError:
+                        pass
+                self.abandon()
+                if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+                    raise OutputError(
+                        f"{self.what} {self.folder}: could not put the new run in place "
+                        f"({reason(exc)}); {self._kept()}"
+                    ) from None
+                if isinstance(exc, OutputError) and exc.path == self.staging / MANIFEST:
+                    raise OutputError(
+                        f"{self.what} {self.folder}: could not write {MANIFEST} ({exc.why}); "
+                        f"{self._kept()}",
+                        exc.why,
+                    ) from None
+            else:
+                self.abandon()
+            raise
+        self.abandon()  # the lock (nothing else is left)
+        self.path = self.folder
+        return self.folder / MANIFEST
+
+    def _kept(self) -> str:
+        return "the earlier results are unchanged" if self._existed else "nothing was written"
+
+    def _carry(self, rel: Path, old: set[str], new: set[str], carried: list) -> None:
+        """Move what is not the old run's from DIR/rel into the staging folder."""
+        src_dir = self.target / rel
+        for entry in sorted(os.scandir(src_dir), key=lambda e: e.name):
+            r = (rel / entry.name).as_posix()
+            if r in old or r in new:
+                continue  # the old run's, or replaced by the new run's file of that name
+            src, dst = src_dir / entry.name, self.staging / rel / entry.name
+            is_dir = entry.is_dir(follow_symlinks=False)
+            if is_dir and (dst.is_dir() or any(o.startswith(r + "/") for o in old)):
+                if not dst.exists():
+                    dst.mkdir()
+                self._carry(rel / entry.name, old, new, carried)
+                continue
+            if dst.exists() or dst.is_symlink():
+                continue
+            os.rename(src, dst)
+            carried.append((src, dst))
+
+    @staticmethod
+    def _remove_tree(root: Path) -> None:
+        """Remove a replaced run, its manifest last (so that a run killed mid-way leaves a
+        folder whose manifest still says which files are ours)."""
+        for rel in _files(root):
+            if rel != MANIFEST:
+                _unlink(root / rel)
+        _unlink(root / MANIFEST)
+        _remove_empty_dirs(root, keep_root=False)
+
+    def abandon(self) -> None:
+        """Remove the staging folder and release the lock; DIR stays as it was."""
+        from app.interrupts import deferred
+
+        with deferred():
+            if self.staging.exists() and self.staging.is_dir():
+                shutil.rmtree(self.staging, ignore_errors=True)
+            if not self._existed and self.target.is_dir() and not any(self.target.iterdir()):
+                try:  # an empty folder a command made for its outputs before failing
+                    self.target.rmdir()
                 except OSError:
                     pass
-        files = sorted(str(p.relative_to(root)) for p in mine if p.name != MANIFEST)
-        doc = {"tool": TOOL, "command": self.command, "files": files}
-        return atomic_write_text(manifest, json.dumps(doc, indent=1) + "\n")
+            self._unlock()
+            self._remove_created()
+            _open_folders.discard(self)
+            self.path = self.folder
+
+
+atexit.register(abandon_all)

@@ -22,7 +22,7 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["Terminated", "deferred", "handlers", "shielded"]
+__all__ = ["Terminated", "deferred", "handlers", "raise_held", "shielded"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -72,6 +72,14 @@ def _import(*args, **kwargs):
     finally:
         _state.depth -= 1
         _release()
+
+
+def raise_held() -> None:
+    """Inside :func:`deferred`: raise a signal that arrived during the block now, before a
+    step that must not follow it (a results folder's swap: Ctrl-C before it keeps the old run)."""
+    if _state.active and _main_thread() and _state.pending is not None:
+        signum, _state.pending = _state.pending, None
+        raise _kind(signum)(f"signal {signum}")
 
 
 @contextmanager

@@ -840,3 +840,335 @@ def test_falloff_without_algo_reference_is_refused(tmp_path, capsys):
     code, _, err = run(["render", *TINY, "--falloff", "vo", "--out", tmp_path / "a.png"], capsys)
     assert code == 2
     one_error_line(err, "--falloff vo", "--algo reference")
+
+
+# === issue 21: nothing half-written ==============================================================
+#
+# Row 1: a results folder is the old run or the new one, file for file (full disk, file size
+# limit, SIGINT/SIGTERM at several moments up to the swap, SIGKILL and the next run); 10:
+# nothing left behind in a new folder; 11: a lock against two runs into one folder; 12: a link
+# at out/sheet.png.
+
+# A run of the CLI that stops at a chosen moment and waits for a line on stdin, so a signal
+# lands there and nowhere else: "work" (after check(), before any file), the name of a file
+# about to be written (into the staging folder), the manifest (inside finish(), signals held),
+# "swap" (the new run swapped in, the old one not yet removed).
+PAUSED = """
+import os, sys
+from pathlib import Path
+from app import cli, fileio
+
+at = os.environ["AOSTUDIO_PAUSE_AT"]
+
+def pause():
+    print("at " + at, flush=True)
+    sys.stdin.readline()
+
+redirected = fileio._redirected
+def before_write(path):
+    if Path(path).name == at:
+        pause()
+    return redirected(path)
+fileio._redirected = before_write
+
+check = fileio.ResultsFolder.check
+def after_check(self):
+    check(self)
+    if at == "work":
+        pause()
+fileio.ResultsFolder.check = after_check
+
+remove = fileio.ResultsFolder._remove_tree
+def after_swap(root):
+    if at == "swap":
+        pause()
+    remove(root)
+fileio.ResultsFolder._remove_tree = staticmethod(after_swap)
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+COMPARE = ["compare", *TINY, "--rays", "2", "--calibration-rays", "2", "--repeat", "1"]
+SWEEP = ["sweep", *TINY, "--grid", "s=6", "--rays", "2", "--rounds", "1", "--repeat", "1"]
+
+
+def paused(argv, at: str, tmp_path: Path, preexec_fn=None) -> subprocess.Popen:
+    """The CLI in a subprocess, stopped at ``at`` (see PAUSED)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", PAUSED, *[str(a) for a in argv]],
+        cwd=ROOT,
+        env={**env(tmp_path), "AOSTUDIO_PAUSE_AT": at},
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=preexec_fn,
+    )
+    for line in proc.stdout:
+        if line.startswith("at "):
+            return proc
+    proc.wait(timeout=60)
+    pytest.fail(f"never reached {at!r}: rc {proc.returncode}, {proc.stderr.read()}")
+
+
+def go_on(proc: subprocess.Popen) -> tuple[int, str]:
+    """Let a paused run continue; (exit status, stderr)."""
+    try:
+        proc.stdin.write("go\n")
+    except OSError:  # it ended already
+        pass
+    _, err = proc.communicate(timeout=120)  # flushes and closes stdin
+    return proc.returncode, err
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """sha256 of every file under ``folder`` (hidden ones included), by relative path."""
+    return {
+        p.relative_to(folder).as_posix(): sha(p)
+        for p in sorted(Path(folder).rglob("*"))
+        if p.is_file() and not p.is_symlink()
+    }
+
+
+def beside(folder: Path) -> list[str]:
+    """What the tool keeps beside a results folder while it runs: staging, lock, replaced."""
+    return sorted(p.name for p in folder.parent.iterdir() if p.name.startswith(f".{folder.name}."))
+
+
+def users_files(folder: Path) -> dict[str, str]:
+    """A note and a folder of the user's inside a results folder (they must survive)."""
+    (folder / "notes.txt").write_text("my notes\n")
+    (folder / "mine").mkdir(exist_ok=True)
+    (folder / "mine" / "a.txt").write_text("mine too\n")
+    return {"notes.txt": sha(folder / "notes.txt"), "mine/a.txt": sha(folder / "mine" / "a.txt")}
+
+
+def assert_whole_new_run(folder: Path, theirs: dict[str, str], old: dict[str, str]) -> None:
+    """``folder`` holds exactly the new run its manifest lists, the user's files untouched."""
+    now = snapshot(folder)
+    manifest = json.loads((folder / fileio.MANIFEST).read_text())
+    assert set(now) == {*manifest["files"], fileio.MANIFEST, *theirs}, now
+    assert {k: now[k] for k in theirs} == theirs
+    assert all(now[f] != old.get(f) for f in manifest["files"] if f.endswith(".json"))
+
+
+@pytest.fixture(scope="module")
+def old_compare(gl, tmp_path_factory):
+    """A finished compare run (and its warm reference cache) to copy into each test."""
+    base = tmp_path_factory.mktemp("old_compare")
+    res = sub([*COMPARE, "--set", "r=0.3", "--out", base / "cmp"], base)
+    assert res.returncode == 0, res.stderr
+    return base
+
+
+def copy_old_run(old: Path, tmp_path: Path, name: str = "cmp", cache: bool = True) -> Path:
+    shutil.copytree(old / "cmp", tmp_path / name)
+    if cache and not (tmp_path / "cache").exists():
+        shutil.copytree(old / "cache", tmp_path / "cache")
+    return tmp_path / name
+
+
+@pytest.mark.parametrize(
+    "at,sig",
+    [
+        ("work", signal.SIGINT),
+        ("sheet.png", signal.SIGTERM),
+        ("metrics.json", signal.SIGINT),  # the last file
+        (fileio.MANIFEST, signal.SIGTERM),  # inside finish(): held, then the old run kept
+        ("swap", signal.SIGINT),  # after the swap: the new run, whole
+    ],
+)
+def test_a_signal_at_any_moment_of_compare_force_leaves_the_old_run_or_the_new(
+    old_compare, tmp_path, at, sig
+):
+    folder = copy_old_run(old_compare, tmp_path)
+    theirs = users_files(folder)
+    before = snapshot(folder)
+    proc = paused([*COMPARE, "--force", "--out", folder], at, tmp_path)
+    proc.send_signal(sig)
+    time.sleep(0.2)
+    code, err = go_on(proc)
+    assert code == (130 if sig == signal.SIGINT else 143), err
+    assert err == ("aostudio: interrupted\n" if sig == signal.SIGINT else "aostudio: terminated\n")
+    assert beside(folder) == []  # no staging folder, no lock, no replaced run
+    if at == "swap":
+        assert_whole_new_run(folder, theirs, before)
+    else:
+        assert snapshot(folder) == before
+
+
+@pytest.mark.parametrize(
+    "at,sig", [("pareto.png", signal.SIGTERM), (fileio.MANIFEST, signal.SIGINT)]
+)
+def test_a_signal_during_the_last_writes_of_sweep_force_keeps_the_old_run(gl, tmp_path, at, sig):
+    folder = tmp_path / "sw"
+    res = sub([*SWEEP, "--out", folder], tmp_path)
+    assert res.returncode == 0, res.stderr
+    users_files(folder)
+    before = snapshot(folder)
+    proc = paused([*SWEEP, "--grid", "k=2", "--force", "--out", folder], at, tmp_path)
+    proc.send_signal(sig)
+    time.sleep(0.2)
+    code, err = go_on(proc)
+    assert code == (130 if sig == signal.SIGINT else 143), err
+    assert snapshot(folder) == before and beside(folder) == []
+
+
+def test_compare_force_swaps_the_new_run_in_and_keeps_the_users_files(old_compare, tmp_path):
+    folder = copy_old_run(old_compare, tmp_path)
+    (folder / "sheet.png").unlink()
+    (folder / "sheet.png").symlink_to(tmp_path / "elsewhere.png")  # row 12, in a folder
+    (tmp_path / "elsewhere.png").write_bytes(b"not ours")
+    theirs = users_files(folder)
+    before = snapshot(folder)
+    res = sub([*COMPARE, "--force", "--out", folder], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert_whole_new_run(folder, theirs, before)
+    assert not (folder / "sheet.png").is_symlink()
+    assert (tmp_path / "elsewhere.png").read_bytes() == b"not ours"
+    assert beside(folder) == []
+
+
+@pytest.mark.parametrize("limit", ["full disk", "ulimit -f"])
+def test_compare_force_onto_a_nearly_full_disk_keeps_the_old_run(
+    old_compare, tmp_path, request, limit
+):
+    """The new run fails on its first large file (sheet.png, ~19 KB at 32x18): one line, rc 2,
+    every file as it was."""
+    if limit == "full disk":
+        disk = request.getfixturevalue("full_disk")  # 64 KiB: the old run (~32 KB) fits
+        folder = copy_old_run(old_compare, disk, cache=False)
+        fill(disk, leave=12 * 1024)
+        preexec = None
+    else:
+        folder = copy_old_run(old_compare, tmp_path)
+
+        def preexec():
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_FSIZE, (12 * 1024, 12 * 1024))
+
+    theirs = users_files(folder)
+    before = snapshot(folder)
+    argv = command([*COMPARE, "--set", "r=0.3", "--force", "--out", folder])
+    e = env(tmp_path)
+    e["AOSTUDIO_CACHE"] = str(old_compare / "cache")  # warm: no cache write on the way
+    res = subprocess.run(
+        argv, capture_output=True, text=True, cwd=ROOT, env=e, timeout=120, preexec_fn=preexec
+    )
+    assert res.returncode == 2, res.stderr
+    why = "no space left" if limit == "full disk" else "file too large"
+    one_error_line(
+        res.stderr, f"--out {folder}: could not write ", why, "earlier results are unchanged"
+    )
+    assert snapshot(folder) == before and beside(folder) == []
+    assert theirs.keys() <= before.keys()
+
+
+def test_a_failed_or_interrupted_run_into_a_new_folder_leaves_nothing(old_compare, tmp_path):
+    shutil.copytree(old_compare / "cache", tmp_path / "cache")
+    new = tmp_path / "a" / "b" / "cmp"  # a and b do not exist either
+    proc = paused([*COMPARE, "--out", new], "metrics.json", tmp_path)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.2)
+    assert go_on(proc)[0] == 130
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
+
+    def preexec():
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_FSIZE, (12 * 1024, 12 * 1024))
+
+    res = subprocess.run(
+        command([*COMPARE, "--out", new]),
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env(tmp_path),
+        timeout=120,
+        preexec_fn=preexec,
+    )
+    assert res.returncode == 2
+    one_error_line(res.stderr, f"--out {new}: could not write sheet.png", "nothing was written")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
+
+
+def test_a_second_run_into_the_same_folder_refuses_while_the_first_writes(old_compare, tmp_path):
+    shutil.copytree(old_compare / "cache", tmp_path / "cache")
+    folder = tmp_path / "cmp"
+    first = paused([*COMPARE, "--out", folder], "work", tmp_path)
+    try:
+        second = sub([*COMPARE, "--out", folder], tmp_path)
+        assert second.returncode == 2
+        one_error_line(
+            second.stderr, f"--out {folder}: another aostudio run (process {first.pid}) is writing"
+        )
+    finally:
+        code, err = go_on(first)
+    assert code == 0, err
+    manifest = json.loads((folder / fileio.MANIFEST).read_text())
+    assert set(snapshot(folder)) == {*manifest["files"], fileio.MANIFEST}
+    assert beside(folder) == []
+
+
+@pytest.mark.parametrize("at", ["metrics.json", "swap"])
+def test_what_a_sigkilled_run_left_is_cleaned_by_the_next_run(old_compare, tmp_path, at):
+    folder = copy_old_run(old_compare, tmp_path)
+    theirs = users_files(folder)
+    before = snapshot(folder)
+    proc = paused([*COMPARE, "--force", "--out", folder], at, tmp_path)
+    proc.kill()
+    proc.wait(timeout=30)
+    left = beside(folder)
+    assert any(".aostudio-new." in n for n in left), left  # nothing could clean up
+    if at == "swap":  # killed after the swap: the new run is there, whole
+        assert_whole_new_run(folder, theirs, before)
+    else:
+        assert snapshot(folder) == before
+    res = sub([*COMPARE, "--force", "--out", folder], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "left by an aostudio run that was killed" in res.stderr
+    assert beside(folder) == []
+    assert_whole_new_run(folder, theirs, before)
+
+
+def test_a_run_killed_mid_swap_is_put_back_by_the_next(tmp_path):
+    """The states a SIGKILL can leave inside finish(): between the two renames of a swap
+    without renameat2 (DIR missing), and with the user's files half moved into the new run."""
+    parent = tmp_path / "p"
+    parent.mkdir()
+    old = parent / ".cmp.aostudio-old.999999"
+    old.mkdir()
+    (old / "metrics.json").write_text("old run\n")
+    (old / "notes.txt").write_text("theirs\n")
+    (old / fileio.MANIFEST).write_text(json.dumps({"tool": fileio.TOOL, "files": ["metrics.json"]}))
+    new = parent / ".cmp.aostudio-new.999999"
+    new.mkdir()
+    (new / "metrics.json").write_text("new run\n")
+    (new / "mine.txt").write_text("carried\n")  # carried into the new run before the kill
+    (new / fileio.MANIFEST).write_text(json.dumps({"tool": fileio.TOOL, "files": ["metrics.json"]}))
+    folder = fileio.ResultsFolder(parent / "cmp", "compare", ["metrics.json"], force=True)
+    folder.check()
+    folder.abandon()
+    assert sorted(p.name for p in parent.iterdir()) == ["cmp"]
+    texts = {p.name: p.read_text() for p in (parent / "cmp").iterdir()}
+    assert texts.pop(fileio.MANIFEST).count("metrics.json") == 1
+    assert texts == {"metrics.json": "old run\n", "notes.txt": "theirs\n", "mine.txt": "carried\n"}
+
+
+def test_no_arguments_with_a_link_at_out_sheet_png_writes_beside_it(
+    gl, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    for var in ("DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(var, raising=False)
+    (tmp_path / "out").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    assert run(["render", *TINY, "--out", tmp_path / "elsewhere" / "x.png"], capsys)[0] == 0
+    before = sha(tmp_path / "elsewhere" / "x.png")  # a PNG of ours: the link looked reusable
+    (tmp_path / "out" / "sheet.png").symlink_to(tmp_path / "elsewhere" / "x.png")
+    code, stdout, err = run([], capsys)
+    assert code == 0, err
+    assert "is a symbolic link" in stdout and str(tmp_path / "out" / "sheet-2.png") in stdout
+    assert sha(tmp_path / "elsewhere" / "x.png") == before
+    assert sorted(p.name for p in (tmp_path / "elsewhere").iterdir()) == ["x.png"]
+    assert (tmp_path / "out" / "sheet-2.png").read_bytes()[:4] == b"\x89PNG"

@@ -153,7 +153,8 @@ def run_compare(
                 "rays_per_pixel": rays,
                 "r": float(params["r"]),
                 "seconds": float(sum(r.seconds for r in refs.values())),
-                "median_stderr": float(np.median(refs["alchemy"].stderr[mask])),
+                # None with 1 ray (no spread to estimate) or no scene pixel: JSON has no inf.
+                "median_stderr": _finite_or_none(np.median(refs["alchemy"].stderr[mask])),
             },
             "calibration": {
                 "view": f"camera orbited {CALIBRATION_ORBIT_DEG:g}° about its target",
@@ -182,6 +183,11 @@ def run_compare(
         return doc
     finally:
         pipe.release()
+
+
+def _finite_or_none(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
 
 
 def _error_legend(shape) -> np.ndarray:

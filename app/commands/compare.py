@@ -6,7 +6,8 @@
 Writes DIR/sheet.png (environment only, Alchemy raw, each method filtered and the reference,
 lit and as AO, with signed error maps), DIR/error_<method>.png, DIR/reference.png and
 DIR/metrics.json, and prints the metrics table. A folder that holds earlier results is
-refused before any work unless ``--force`` (app/fileio.py ResultsFolder).
+refused before any work unless ``--force``; the new run is built beside DIR and swapped in
+whole (app/fileio.py ResultsFolder).
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def run(args) -> int:
                 camera,
                 args.size,
                 params,
-                args.out,
+                folder.path,
                 rays=args.rays,
                 calibration_rays=args.calibration_rays,
                 repeat=args.repeat,

@@ -122,8 +122,8 @@ def run(args) -> int:
         f"{dec.rays} rays/pixel"
     )
     with folder.writing() as written:
-        write_png(errors.picture(dec, title), args.out / "errors.png")
-        atomic_write_text(args.out / "errors.json", json.dumps(doc, indent=2) + "\n")
+        write_png(errors.picture(dec, title), folder.path / "errors.png")
+        atomic_write_text(folder.path / "errors.json", json.dumps(doc, indent=2) + "\n")
     folder.finish(written)
     print(errors.table(doc))
     print(args.out / "errors.png")

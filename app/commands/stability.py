@@ -120,7 +120,7 @@ def cmd_stability(args) -> int:
         "params": params,
     }
     with folder.writing() as written:
-        path = write_report(args.out, results, meta)
+        path = folder.final(write_report(folder.path, results, meta))
     folder.finish(written)
     print(f"{summary_line(results)} ({elapsed:.0f} s)")
     print(path)

@@ -196,8 +196,8 @@ def run(args) -> int:
     finally:
         ctx.release()
     with folder.writing() as written:
-        paths = sweep.write_outputs(result, args.out)
-    folder.finish([*written, *paths.values()])
+        paths = {k: folder.final(p) for k, p in sweep.write_outputs(result, folder.path).items()}
+    folder.finish(written)
     m = result.meta
     for algo, combo, why in result.skipped:
         print(f"skipped {algo} {combo}: {why}", file=sys.stderr)
