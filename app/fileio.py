@@ -61,7 +61,7 @@ _REASONS = {
     errno.EISDIR: "is a folder",
     errno.ENAMETOOLONG: "file name too long",
     errno.EEXIST: "a file is in the way",
-    errno.EFBIG: "file too large (past the file size limit, ulimit -f)",
+    errno.EFBIG: "larger than the file size limit (ulimit -f)",
 }
 
 
@@ -234,6 +234,7 @@ def _remove_stale(path: Path) -> None:
 
 
 _journals: list[list[Path]] = []
+_batches: list[list[tuple[str, Path]]] = []  # (temporary file, target) held by together()
 
 
 @contextmanager
@@ -274,6 +275,10 @@ def atomic_write(path: str | Path, write: Callable[[str], None], mode: int | Non
         with open(tmp, "rb+") as f:
             os.fchmod(f.fileno(), _default_mode() if mode is None else mode)
             os.fsync(f.fileno())
+        if _batches:  # together(): renamed with the others at the end of the block
+            _batches[-1].append((tmp, path))
+            tmp = None
+            return path
         os.replace(tmp, path)
         tmp = None
         _fsync_dir(path.parent)
@@ -290,6 +295,45 @@ def atomic_write(path: str | Path, write: Callable[[str], None], mode: int | Non
     for written in _journals:
         written.append(path)
     return path
+
+
+@contextmanager
+def together() -> Iterator[None]:
+    """Files that belong together (tune's preset, its shipped-tone twin and its report): every
+    :func:`atomic_write` inside the block fills its temporary file, and only when the block
+    ends are they all renamed into place, one after another with SIGINT and SIGTERM held. A
+    failure (a full disk on the last file), Ctrl-C or SIGTERM before that leaves every file
+    as it was and no temporary file behind. (A SIGKILL during the renames themselves, a few
+    microseconds, can leave some renamed; a crash cannot be held.)"""
+    from app.interrupts import deferred, raise_held
+
+    batch: list[tuple[str, Path]] = []
+    _batches.append(batch)
+    done = 0
+    try:
+        try:
+            yield
+        finally:
+            _batches.remove(batch)
+        with deferred():
+            raise_held()
+            for tmp, path in batch:
+                try:
+                    os.replace(tmp, path)
+                except OSError as exc:
+                    raise _write_failed(path, exc) from None
+                done += 1
+            for folder in {path.parent for _, path in batch}:
+                _fsync_dir(folder)
+    finally:
+        for tmp, _ in batch[done:]:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+    for path in [p for _, p in batch]:
+        for written in _journals:
+            written.append(path)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, mode: int | None = None) -> Path:

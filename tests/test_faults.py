@@ -1056,7 +1056,7 @@ def test_compare_force_onto_a_nearly_full_disk_keeps_the_old_run(
         argv, capture_output=True, text=True, cwd=ROOT, env=e, timeout=120, preexec_fn=preexec
     )
     assert res.returncode == 2, res.stderr
-    why = "no space left" if limit == "full disk" else "file too large"
+    why = "no space left" if limit == "full disk" else "file size limit"
     one_error_line(
         res.stderr, f"--out {folder}: could not write ", why, "earlier results are unchanged"
     )
@@ -1172,3 +1172,51 @@ def test_no_arguments_with_a_link_at_out_sheet_png_writes_beside_it(
     assert sha(tmp_path / "elsewhere" / "x.png") == before
     assert sorted(p.name for p in (tmp_path / "elsewhere").iterdir()) == ["x.png"]
     assert (tmp_path / "out" / "sheet-2.png").read_bytes()[:4] == b"\x89PNG"
+
+
+TUNE = ["tune", *TINY, "--views", "1", "--rays", "2", "--rounds", "1", "--repeat", "1"]
+TUNE += ["--max-evals", "2"]
+
+
+def fsize_limit(n: int):
+    def preexec():
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_FSIZE, (n, n))
+
+    return preexec
+
+
+@pytest.mark.parametrize("fault", ["SIGTERM before the report", "ulimit -f on the report"])
+def test_tunes_three_files_are_replaced_together_or_not_at_all(gl, tmp_path, fault):
+    out = tmp_path / "t" / "tuned.json"
+    res = sub([*TUNE, "--budget-ms", "5", "--out", out], tmp_path)  # also warms the cache
+    assert res.returncode in (0, 1), res.stderr
+    assert sorted(p.name for p in out.parent.iterdir()) == [
+        "tuned.json",
+        "tuned.report.json",
+        "tuned.shipped-tone.json",
+    ]
+    before = snapshot(out.parent)
+    argv = [*TUNE, "--budget-ms", "0.001", "--out", out]  # another answer, other files
+    if fault.startswith("SIGTERM"):
+        proc = paused(argv, "tuned.report.json", tmp_path)
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(0.2)
+        code, err = go_on(proc)
+        assert code == 143 and err.endswith("aostudio: terminated\n"), err
+    else:  # the presets (~2 KB) fit under the limit, the report (~4 KB) does not
+        res = subprocess.run(
+            command(argv),
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            env=env(tmp_path),
+            timeout=120,
+            preexec_fn=fsize_limit(3000),
+        )
+        assert res.returncode == 2, res.stderr
+        last = res.stderr.strip().splitlines()[-1]  # after the search's progress lines
+        assert "Traceback" not in res.stderr and last.startswith("aostudio: error: "), last
+        assert "tuned.report.json" in last and "file size limit" in last, last
+    assert snapshot(out.parent) == before  # no file replaced, no backup, no temporary

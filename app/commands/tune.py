@@ -12,7 +12,8 @@ out/tuned-<scene>.json) gets an engine preset (docs/presets.md) of the answer wi
 fit, ``<out stem>.shipped-tone.json`` the answer without it, and ``<out stem>.report.json``
 every setting measured. VO and HBAO are not preset fields, so for them ``--out`` gets a plain
 JSON of the values. ``ao_scale`` is not a preset field either: a half-resolution answer is
-recorded under the preset's ``extensions``. Exit status 1 when neither answer meets the goal
+recorded under the preset's ``extensions``. The three files are replaced together or not at
+all (app/fileio.py ``together``). Exit status 1 when neither answer meets the goal
 (the files are still written, with ``"met": false``).
 """
 
@@ -243,7 +244,10 @@ def run(args) -> int:
     finally:
         ctx.release()
     print(tune.summary(result))
-    written = write_results(result, out, args, force=args.force)
+    from app.fileio import together
+
+    with together():  # the three files are all of this run, or all of the previous one
+        written = write_results(result, out, args, force=args.force)
     for path in written:
         print(path)
     return 0 if result.fitted.met or result.shipped.met else 1
