@@ -1,4 +1,5 @@
-"""Outputs: checked before the work, written atomically, and results folders kept honest.
+"""Outputs: checked before the work, written atomically, and results folders kept honest;
+inputs read with a cap.
 
 - :func:`check_output` / :func:`check_folder`: what every command calls on its ``--out`` (and
   ``--screenshot``) before it does any work. The parent must be a folder (or creatable under
@@ -25,6 +26,7 @@ import glob
 import json
 import os
 import shutil
+import stat
 import sys
 import tempfile
 import time
@@ -167,6 +169,53 @@ def check_folder(path: str | Path, what: str = "--out", need: int = 0) -> Path:
     folder = _existing_folder(path, what, path)
     _probe(folder, path.name or "out", what, path, need)
     return path
+
+
+# -- bounded reads -------------------------------------------------------------------------------
+
+READ_CHUNK = 1 << 20
+
+
+class InputError(ValueError):
+    """An input that is not a regular file, or larger than its cap. The message is the reason
+    only; the caller names the file (PresetError, SceneError)."""
+
+
+def read_limited(path: str | Path, limit: int, what: str = "file") -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them, else
+    :class:`InputError`. Opened without blocking (a FIFO does not wait for a writer), refused
+    unless regular (``/dev/zero``, a FIFO, a socket), its size checked before reading, and
+    read in 1 MiB chunks up to the cap (a file that grows, or a /proc file claiming 0 bytes,
+    stops there; a Ctrl-C is seen between chunks). Other OSErrors pass through."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = (
+                "a device"
+                if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+                else "a FIFO"
+                if stat.S_ISFIFO(st.st_mode)
+                else "a folder"
+                if stat.S_ISDIR(st.st_mode)
+                else "a socket"
+            )
+            raise InputError(f"is {kind}, not a regular file; give a {what} file")
+        too_big = f"is larger than a {what} may be ({limit:,} bytes)"
+        if st.st_size > limit:
+            raise InputError(f"{too_big}: {st.st_size:,} bytes")
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(fd, READ_CHUNK)
+            if not chunk:
+                break
+            total += len(chunk)
+            if total > limit:
+                raise InputError(too_big)
+            chunks.append(chunk)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
 
 
 # -- atomic writes -------------------------------------------------------------------------------

@@ -48,7 +48,7 @@ from typing import Any
 
 from app import PRESET_DIR
 from app.derived import band_sample_counts, gauss_weights, samples_per_band, spiral_turns
-from app.fileio import OutputError, atomic_write_bytes
+from app.fileio import InputError, OutputError, atomic_write_bytes, read_limited
 from app.params import (
     ALIASES,
     BY_NAME,
@@ -713,13 +713,25 @@ def _migrate_v1(doc: dict, where: str) -> Preset:
     return Preset(values=values, scope="profile", comment=comment, notices=(notice,))
 
 
+# The largest preset or workspace file read (a preset is a few KB; the cap leaves room for a
+# long comment and stops /dev/zero or a wrong file from filling memory).
+MAX_PRESET_BYTES = 64 << 20
+
+
+def read_preset_bytes(path: Path, what: str = "preset") -> bytes:
+    """A preset's (or workspace's) bytes: a regular file of at most MAX_PRESET_BYTES."""
+    try:
+        return read_limited(path, MAX_PRESET_BYTES, what)
+    except InputError as exc:
+        raise PresetError(f"{path}: {exc}") from None
+    except OSError as exc:
+        raise PresetError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+
+
 def load(path: str | Path) -> Preset:
     """Read and check one preset file (any supported version)."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise PresetError(f"{path}: cannot read the preset ({exc.strerror})") from None
+    data = read_preset_bytes(path)
     return replace(parse(data, str(path)), path=path)
 
 

@@ -61,6 +61,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from app.camera import Camera, fit_to_bounds
+from app.fileio import InputError, read_limited
 from app.interrupts import deferred, shielded
 
 __all__ = [
@@ -195,16 +196,23 @@ class Scene:
 # --------------------------------------------------------------------------------------------
 
 
+# The largest .gltf/.glb (and external buffer) read: the whole file is held in memory.
+MAX_SCENE_BYTES = 2 << 30
+
+
 def _read_gltf_json(path: Path) -> dict:
     if not path.exists():
         raise SceneError(path, "file not found", "check the path")
     if not path.is_file():
-        raise SceneError(path, "not a file")
+        kind = "a folder" if path.is_dir() else "a device, FIFO or socket"
+        raise SceneError(path, f"is {kind}, not a regular file", "give a .gltf or .glb file")
     suffix = path.suffix.lower()
     if suffix not in (".gltf", ".glb"):
         raise SceneError(path, f"unsupported file type '{path.suffix}'", "expected .gltf or .glb")
     try:
-        data = path.read_bytes()
+        data = read_limited(path, MAX_SCENE_BYTES, "scene")
+    except InputError as e:
+        raise SceneError(path, str(e)) from None
     except OSError as e:
         raise SceneError(path, f"cannot read file ({e.strerror or e})") from e
 
@@ -313,10 +321,17 @@ def _check_external_files(path: Path, gltf: dict) -> None:
             continue
         local = _local_file(path, uri, f"buffer {i}")
         if local is not None and not local.is_file():
+            if local.exists():  # a FIFO or a device: trimesh would block or read forever
+                raise SceneError(path, f"buffer {i} '{uri}' is not a regular file")
             raise SceneError(
                 path,
                 f"missing buffer file '{uri}' (expected at {local})",
                 "copy it next to the .gltf",
+            )
+        if local is not None and local.stat().st_size > MAX_SCENE_BYTES:
+            raise SceneError(
+                path,
+                f"buffer {i} '{uri}' is larger than a scene may be ({MAX_SCENE_BYTES:,} bytes)",
             )
     needed = _mask_image_indices(gltf)
     unused_missing = []

@@ -38,6 +38,7 @@ from app.presets import (
     format_json,
     from_document,
     generator,
+    read_preset_bytes,
     save_bytes,
 )
 
@@ -130,11 +131,7 @@ def save_workspace(ws: Workspace, path: str | Path, force: bool = False) -> Save
 
 def load_workspace(path: str | Path) -> Workspace:
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise PresetError(f"{path}: cannot read the workspace ({exc.strerror})") from None
-    return parse_workspace(data, path)
+    return parse_workspace(read_preset_bytes(path, "workspace"), path)
 
 
 def _vec3(value: Any, path: str, where: str) -> tuple[float, float, float]:

@@ -1220,3 +1220,61 @@ def test_tunes_three_files_are_replaced_together_or_not_at_all(gl, tmp_path, fau
         assert "Traceback" not in res.stderr and last.startswith("aostudio: error: "), last
         assert "tuned.report.json" in last and "file size limit" in last, last
     assert snapshot(out.parent) == before  # no file replaced, no backup, no temporary
+
+
+# --- issue 21, row 2: presets and scenes are regular files of a stated size ---------------------
+
+
+@pytest.fixture
+def odd_inputs(tmp_path):
+    """A FIFO, a sparse file past each cap and /dev/zero, by kind of input."""
+    fifo_json, fifo_glb = tmp_path / "fifo.json", tmp_path / "fifo.glb"
+    os.mkfifo(fifo_json)
+    os.mkfifo(fifo_glb)
+    big_json, big_glb = tmp_path / "big.json", tmp_path / "big.glb"
+    with open(big_json, "wb") as f:
+        f.truncate(P.MAX_PRESET_BYTES + 1)
+    from app.scene import MAX_SCENE_BYTES
+
+    with open(big_glb, "wb") as f:
+        f.truncate(MAX_SCENE_BYTES + 1)
+    return {
+        "preset": [
+            ("/dev/zero", "is a device, not a regular file"),
+            (fifo_json, "is a FIFO, not a regular file"),
+            (big_json, f"is larger than a preset may be ({P.MAX_PRESET_BYTES:,} bytes)"),
+        ],
+        "scene": [
+            ("/dev/zero", "not a regular file"),
+            (fifo_glb, "not a regular file"),
+            (big_glb, f"is larger than a scene may be ({MAX_SCENE_BYTES:,} bytes)"),
+        ],
+    }
+
+
+def test_a_preset_that_is_a_device_fifo_or_too_large_is_one_line_at_once(odd_inputs, tmp_path):
+    for path, needle in odd_inputs["preset"]:
+        t0 = time.monotonic()
+        res = sub(["preset", "validate", path], timeout=30)
+        assert res.returncode == 1 and "Traceback" not in res.stderr
+        line = res.stderr.splitlines()[0]
+        assert line.startswith(f"{path}: ") and needle in line, res.stderr
+        out = tmp_path / "a.png"
+        res = sub(["render", *TINY, "--preset", path, "--out", out], timeout=30)
+        assert res.returncode == 2
+        one_error_line(res.stderr, f"{path}: {needle}")
+        assert not out.exists() and time.monotonic() - t0 < 25  # neither blocked nor read it all
+
+
+def test_a_scene_that_is_a_device_fifo_or_too_large_is_one_line_at_once(odd_inputs, tmp_path):
+    for path, needle in odd_inputs["scene"]:
+        res = sub(["render", path, *TINY, "--out", tmp_path / "a.png"], timeout=30)
+        assert res.returncode == 2
+        one_error_line(res.stderr, f"{path}: ", needle)
+
+
+def test_read_limited_stops_at_the_cap_when_the_size_lies(tmp_path):
+    """/proc files say 0 bytes; a file may grow: the chunked read stops at the cap."""
+    assert fileio.read_limited("/proc/self/status", 1 << 20).startswith(b"Name:")
+    with pytest.raises(fileio.InputError, match="larger than a preset may be"):
+        fileio.read_limited("/proc/self/status", 10, "preset")
