@@ -340,7 +340,21 @@ def cached_reference(gl, tmp_path_factory):
     return entry.name, entry.read_bytes(), np.load(folder / "a.npy")
 
 
-@pytest.mark.parametrize("damage", ["truncated", "empty", "wrong version", "missing array"])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "truncated",
+        "empty",
+        "wrong version",
+        "missing array",
+        # issue 21, row 3: entries that load but hold the wrong content
+        "wrong length",
+        "NaN sums",
+        "float32 sums",
+        "sums past N",
+        "another key",
+    ],
+)
 def test_corrupted_reference_cache_is_reported_and_recomputed(
     cached_reference, tmp_path, capsys, monkeypatch, damage
 ):
@@ -357,10 +371,21 @@ def test_corrupted_reference_cache_is_reported_and_recomputed(
     else:
         with np.load(entry) as z:
             arrays = dict(z)
+        first_sum = next(k for k in arrays if k.startswith("sum_"))
         if damage == "wrong version":
             arrays["format"] = np.array(999)
-        else:
-            arrays.pop(next(k for k in arrays if k.startswith("sum_")))
+        elif damage == "missing array":
+            arrays.pop(first_sum)
+        elif damage == "wrong length":
+            arrays[first_sum] = arrays[first_sum][:10]
+        elif damage == "NaN sums":
+            arrays[first_sum][3] = np.nan
+        elif damage == "float32 sums":
+            arrays[first_sum] = arrays[first_sum].astype(np.float32)
+        elif damage == "sums past N":
+            arrays[first_sum][0] = float(arrays["rays_done"]) + 1
+        else:  # a good entry of another frame, copied under this one's name
+            arrays["key"] = np.array("0" * 40)
         with open(entry, "wb") as f:
             np.savez(f, **arrays)
     code, _, err = run(argv, capsys)

@@ -55,8 +55,10 @@ Cache: results are saved as ``.npz`` under ``$AOSTUDIO_CACHE/reference/`` (defau
 ``~/.cache/aostudio/reference/``), keyed by the scene's content hash, the G-buffer itself, the
 view and projection matrices, the size, r, the weighting, u, N, seed, ε, the normal source and
 :data:`SAMPLER_VERSION`. Bump the version whenever a change alters the numbers. Entries are
-written atomically; one that cannot be read (truncated, empty, arrays missing, another
-:data:`CACHE_FORMAT`) is reported in one warning and recomputed.
+written atomically and checked by content when read: the key it was written for, every array's
+shape and dtype, finite sums within [0, N]. One that fails (truncated, empty, arrays missing
+or of the wrong length, NaN sums, another :data:`CACHE_FORMAT`, copied under another key) is
+reported in one warning and recomputed.
 """
 
 from __future__ import annotations
@@ -91,7 +93,7 @@ __all__ = [
 SAMPLER_VERSION = 2
 # The layout of a cache entry (the arrays in the .npz); an entry of another layout, or none,
 # is recomputed.
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2  # 2: the entry records its key
 PLASTIC = 1.32471795724474602596  # φ₂, the root of x³ = x + 1
 R2_ALPHA = (1.0 / PLASTIC, 1.0 / PLASTIC**2)
 EPSILON_FRACTION = 1e-4  # ε = EPSILON_FRACTION × scene diagonal
@@ -538,12 +540,39 @@ class Reference:
         return out
 
     def load_state(self, state) -> None:
-        if state["mask"].shape != self.mask.shape or not np.array_equal(state["mask"], self.mask):
+        """Take the sums of a cache entry, checked by content first (this accumulator is left
+        as it was when a check fails): the same frame's mask, an integer ray count >= 1, and
+        per falloff float64 arrays of one value per scene pixel, finite, with 0 <= sum2 <=
+        sum <= N (each ray adds a value in [0, 1])."""
+        mask = np.asarray(state["mask"])
+        if mask.dtype != bool or mask.shape != self.mask.shape:
+            raise ValueError(f"mask is {mask.dtype} {mask.shape}, expected bool {self.mask.shape}")
+        if not np.array_equal(mask, self.mask):
             raise ValueError("reference: cached state is for another frame")
+        rays = np.asarray(state["rays_done"])
+        if rays.shape != () or rays.dtype.kind not in "iu" or int(rays) < 1:
+            raise ValueError(f"rays_done = {rays!r}: expected an integer >= 1")
+        n = int(rays)
+        slack = 1e-9 * n + 1e-9  # float64 rounding of n additions
+        sums, sums2 = {}, {}
         for f in self.family:
-            self._sum[f] = np.asarray(state[f"sum_{f}"], np.float64).copy()
-            self._sum2[f] = np.asarray(state[f"sum2_{f}"], np.float64).copy()
-        self.rays_done = int(state["rays_done"])
+            want = self._sum[f].shape
+            for name, into in ((f"sum_{f}", sums), (f"sum2_{f}", sums2)):
+                a = np.asarray(state[name])
+                if a.dtype != np.float64 or a.shape != want:
+                    raise ValueError(f"{name} is {a.dtype} {a.shape}, expected float64 {want}")
+                if not np.isfinite(a).all():
+                    raise ValueError(f"{name} holds NaN or infinite values")
+                into[f] = a
+            if (
+                (sums2[f] < -slack).any()
+                or (sums2[f] > sums[f] + slack).any()
+                or (sums[f] > n + slack).any()
+            ):
+                raise ValueError(f"sum_{f} / sum2_{f} outside 0 <= sum2 <= sum <= {n} rays")
+        for f in self.family:
+            self._sum[f], self._sum2[f] = sums[f].copy(), sums2[f].copy()
+        self.rays_done = n
 
 
 # --------------------------------------------------------------------------------------------
@@ -741,6 +770,9 @@ def _load(path: Path, ref: Reference) -> float:
         version = int(z["format"]) if "format" in z.files else None
         if version != CACHE_FORMAT:
             raise ValueError(f"cache format {version}, expected {CACHE_FORMAT}")
+        key = str(z["key"][()]) if "key" in z.files else None
+        if key != path.stem:  # copied or renamed: the truth of another frame or setting
+            raise ValueError(f"written for key {key}, not {path.stem}")
         ref.load_state(z)
         seconds = float(z["seconds"])
     if not math.isfinite(seconds) or ref.rays_done < 1:
@@ -754,7 +786,13 @@ def _save(path: Path, ref: Reference, seconds: float) -> None:
 
     def write(tmp: str) -> None:
         with open(tmp, "wb") as fh:
-            np.savez(fh, format=np.array(CACHE_FORMAT), seconds=np.array(seconds), **ref.state())
+            np.savez(
+                fh,
+                format=np.array(CACHE_FORMAT),
+                key=np.array(path.stem),
+                seconds=np.array(seconds),
+                **ref.state(),
+            )
 
     try:
         atomic_write(path, write)
