@@ -25,6 +25,7 @@ from app.params import (
     layered,
     notices,
     parse_assignments,
+    scene_defaults,
 )
 
 Say = Callable[[str], None]
@@ -73,8 +74,8 @@ def resolve_params(
     try:
         params = layered(scene.diagonal, *layers)
     except ParamError as exc:
-        if "r" in given:
-            raise
+        if "r" in given or _default_r_fits(scene):
+            raise  # the real reason (max_bands > s, a value out of its range), not the scale
         raise UsageError(scale_hint(scene, exc)) from None
     source = (
         "from --set/--preset"
@@ -112,6 +113,15 @@ def geometry_reach(scene, camera: Camera) -> float | None:
     if not math.isfinite(reach):
         return None
     return min(reach, camera.far) if camera.far and math.isfinite(camera.far) else reach
+
+
+def _default_r_fits(scene) -> bool:
+    """Whether the scene's own r (and what follows it) fits the table."""
+    try:
+        Params(scene_defaults(scene.diagonal))
+    except ParamError:
+        return False
+    return True
 
 
 def scale_hint(scene, exc: Exception | None = None) -> str:

@@ -16,6 +16,7 @@ scene by λ then leaves its AO unchanged.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -54,6 +55,21 @@ EPSILON_PER_R2 = 1e-5
 
 class ParamError(ValueError):
     """A parameter name or value that the table refuses; the message says why and what fits."""
+
+
+# How a number is spelled in --set and the GUI's fields: ASCII digits, an optional sign,
+# point and exponent. float() alone also takes '１２' (full-width), ' 12 ' and '1_2'.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+
+
+def _as_given(value: Any) -> str:
+    """A value as the user gave it, for a message: never rounded into the range it breaks."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, float):
+        short = f"{value:g}"
+        return short if float(short) == value else repr(value)  # repr: exact, shortest
+    return str(value)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -101,6 +117,7 @@ class Param:
     def coerce(self, value: Any, where: str = "") -> Any:
         """Check and convert one value; raise ParamError naming the parameter and the range."""
         at = f"{where}{self.name}"
+        given = _as_given(value)
         if self.type is bool:
             if isinstance(value, bool):
                 return value
@@ -116,10 +133,9 @@ class Param:
         if isinstance(value, bool):
             raise ParamError(f"{at} = {value!r}: must be {self.range_text()}")
         if isinstance(value, str):
-            try:
-                value = float(value)
-            except ValueError:
-                raise ParamError(f"{at} = {value!r}: must be {self.range_text()}") from None
+            if not _NUMBER.fullmatch(value):
+                raise ParamError(f"{at} = {value!r}: must be {self.range_text()}")
+            value = float(value)
         if not isinstance(value, int | float) or not math.isfinite(value):
             raise ParamError(f"{at} = {value!r}: must be {self.range_text()}")
         if self.type is int:
@@ -129,9 +145,9 @@ class Param:
         else:
             value = float(value)
         if self.choices and value not in self.choices:
-            raise ParamError(f"{at} = {value:g}: must be {self.range_text()}")
+            raise ParamError(f"{at} = {given}: must be {self.range_text()}")
         if self.step and (value - int(self.lo or 0)) % self.step:
-            raise ParamError(f"{at} = {value:g}: must be {self.range_text()}")
+            raise ParamError(f"{at} = {given}: must be {self.range_text()}")
         too_low = self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo)
         too_high = self.hi is not None and value > self.hi
         if too_low or too_high:
@@ -141,7 +157,7 @@ class Param:
             else:
                 must = f"must be {self.range_text()}"
             unit = f" ({self.unit})" if self.unit and "(" not in must else ""
-            raise ParamError(f"{at} = {value:g}: {must}{unit}")
+            raise ParamError(f"{at} = {given}: {must}{unit}")
         return value
 
 
@@ -718,8 +734,8 @@ def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
         name = name.strip()
         if not sep or not name:
             raise ParamError(f"--set {item!r}: expected NAME=VALUE, e.g. --set sigma=1.5")
-        if name not in ALIASES:
-            value = lookup(name).coerce(value.strip())
+        if name not in ALIASES:  # the value as typed: 'face ' is not the table's 'face'
+            value = lookup(name).coerce(value)
         out[name] = value
     return out
 

@@ -1303,3 +1303,52 @@ def test_read_limited_stops_at_the_cap_when_the_size_lies(tmp_path):
     assert fileio.read_limited("/proc/self/status", 1 << 20).startswith(b"Name:")
     with pytest.raises(fileio.InputError, match="larger than a preset may be"):
         fileio.read_limited("/proc/self/status", 10, "preset")
+
+
+# --- issue 21, rows 4, 5, 13: --set says the real reason, the value as given, the table's spelling
+
+
+@pytest.mark.parametrize(
+    "assignment,reason",
+    [
+        ("s=1", "max_bands = 3 > s = 1: every band needs at least one sample; lower max_bands"),
+        ("s=2", "max_bands = 3 > s = 2"),
+        ("samples_per_band=0", "samples_per_band = 0: must be an integer in [1, 96]"),
+    ],
+)
+def test_a_bad_sample_count_names_itself_not_the_scenes_scale(assignment, reason, capsys):
+    code, _, err = run(["render", *TINY, "--set", assignment, "--out", "/tmp/unused.png"], capsys)
+    assert code == 2
+    line = one_error_line(err, reason)
+    assert "--set r=" not in line and "m across" not in line
+
+
+def test_a_value_just_past_its_range_is_shown_as_given(tmp_path, capsys):
+    """k = 100.0001 was shown as 'k = 100' (rounded into the range it breaks); so for every
+    bounded number in the table."""
+    from app.params import TABLE
+
+    checked = 0
+    for p in TABLE:
+        if p.type not in (int, float) or p.choices or p.step:
+            continue
+        for bound, past in ((p.hi, 1.000001), (p.lo, 0.999999)):
+            if bound is None or bound == 0 or (p.type is int):
+                continue
+            value = repr(bound * past)
+            argv = ["preset", "export", "--set", f"{p.name}={value}", "--out", tmp_path / "x.json"]
+            code, _, err = run(argv, capsys)
+            assert code == 2, (p.name, value)
+            one_error_line(err, f"{p.name} = {value}: must be")
+            checked += 1
+    assert checked >= 15
+
+
+@pytest.mark.parametrize(
+    "assignment", ["normals=face ", "normals= face", "s=１２", "s=1_2", "k=٣", "k= 2", "s=12 "]
+)
+def test_set_takes_the_tables_spelling_only(assignment, tmp_path, capsys):
+    name, _, value = assignment.partition("=")
+    code, _, err = run(["preset", "export", "--set", assignment, "--out", tmp_path / "x"], capsys)
+    assert code == 2
+    one_error_line(err, f"{name} = {value!r}: must be")
