@@ -139,6 +139,9 @@ def scale_hint(scene, exc: Exception | None = None) -> str:
     )
 
 
+MAX_EYE_DISTANCE = 1e4  # scene diagonals from the scene's centre
+
+
 def resolve_camera(
     scene,
     size: Sequence[int],
@@ -157,7 +160,17 @@ def resolve_camera(
             raise UsageError(f"--camera {index}: {scene.name} has {n} camera(s) (valid: {valid})")
         cam = scene.cameras[index]
     elif look_from is not None:
-        target = look_at or tuple((scene.bounds[0] + scene.bounds[1]) / 2)
+        centre = (np.asarray(scene.bounds[0]) + np.asarray(scene.bounds[1])) / 2
+        far = float(np.linalg.norm(np.asarray(look_from, np.float64) - centre))
+        most = MAX_EYE_DISTANCE * scene.diagonal
+        if not far <= most:
+            raise UsageError(
+                f"--look-from {','.join(f'{x:g}' for x in look_from)}: {far:.3g} m from the "
+                f"scene, beyond what its scale allows (at most {most:.4g} m, "
+                f"{MAX_EYE_DISTANCE:g} × its {scene.diagonal:.4g} m diagonal: float32 depth "
+                "has no precision left there)"
+            )
+        target = look_at or tuple(centre)
         cam = clip_planes_for(Camera(look_from, target, fov_y=fov or 45.0), scene.bounds)
     else:
         if look_at is not None:

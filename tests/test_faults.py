@@ -1352,3 +1352,34 @@ def test_set_takes_the_tables_spelling_only(assignment, tmp_path, capsys):
     code, _, err = run(["preset", "export", "--set", assignment, "--out", tmp_path / "x"], capsys)
     assert code == 2
     one_error_line(err, f"{name} = {value!r}: must be")
+
+
+# --- issue 21, row 6: lengths beyond float32 or the scene's scale -------------------------------
+
+
+@pytest.mark.parametrize(
+    "flags,needle",
+    [
+        (["--thickness", "1e300"], "--thickness 1e+300: beyond what the scene's scale allows"),
+        (["--thickness", "2e5"], "at most 1.737e+05 m, 10000 × the 17.37 m diagonal"),
+        (["--look-from", "1e30,0,0"], "1e+30 m from the scene, beyond what its scale allows"),
+    ],
+)
+def test_errors_refuses_lengths_the_scene_cannot_hold(flags, needle, tmp_path, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy overflow on the way
+        code, stdout, err = run(["errors", *TINY, *flags, "--out", tmp_path / "e"], capsys)
+    assert code == 2
+    one_error_line(err, needle)
+    assert not (tmp_path / "e").exists()
+
+
+def test_a_coordinate_beyond_float32_is_refused_by_the_parser(tmp_path):
+    res = sub(["errors", *TINY, "--look-from", "1e40,0,0", "--out", tmp_path / "e"])
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.endswith(
+        "argument --look-from: '1e40,0,0': beyond float32's range (±3.4e+38)"
+        ", where the shaders work"
+    ), last
+    assert not (tmp_path / "e").exists()

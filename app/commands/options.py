@@ -17,6 +17,10 @@ from app.params import TABLE
 __all__ = ["UsageError", "add_scene_options", "has_display", "parse_size", "scene_setup"]
 
 
+# The GPU works in float32: a coordinate or length past this is infinite there.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 def parse_vec3(text: str) -> tuple[float, float, float]:
     try:
         parts = [float(x) for x in text.split(",")]
@@ -24,7 +28,28 @@ def parse_vec3(text: str) -> tuple[float, float, float]:
         parts = []
     if len(parts) != 3 or not all(np.isfinite(parts)):
         raise argparse.ArgumentTypeError(f"{text!r}: expected X,Y,Z, e.g. 3,2,5")
+    if max(abs(x) for x in parts) > FLOAT32_MAX:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: beyond float32's range (±{FLOAT32_MAX:.3g}), where the shaders work"
+        )
     return tuple(parts)
+
+
+# How far a length given on the command line may reach, in scene diagonals: past it the
+# float32 depth of the scene has no precision left, and a thickness no longer differs from
+# an infinite one.
+MAX_SCENE_LENGTHS = 1e4
+
+
+def check_lengths(args, scene) -> None:
+    """--thickness within what the scene's scale allows (the camera: app.frontend)."""
+    t = getattr(args, "thickness", None)
+    most = MAX_SCENE_LENGTHS * scene.diagonal
+    if t is not None and t > most:
+        raise UsageError(
+            f"--thickness {t:g}: beyond what the scene's scale allows (at most {most:.4g} m, "
+            f"{MAX_SCENE_LENGTHS:g} × the {scene.diagonal:.4g} m diagonal of {scene.name})"
+        )
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -99,5 +124,6 @@ def scene_setup(args, say=print):
     """(scene, camera, params) for the scene options in ``args``: the one path every command
     takes, camera before parameters so that the notices see its near and far planes."""
     scene = load_scene_arg(args.scene)
+    check_lengths(args, scene)
     camera = camera_of(args, scene)
     return scene, camera, params_of(args, scene, say=say, camera=camera)
