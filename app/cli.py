@@ -48,7 +48,7 @@ def render_views() -> tuple[str, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from app.algorithms import ALGOS, REGISTRY
+    from app.algorithms import ALGOS, PRIMARY, REGISTRY
     from app.commands.options import add_scene_options
 
     ap = argparse.ArgumentParser(
@@ -76,8 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--algo",
         choices=render_algos(),
-        default="alchemy",
-        help="AO method (default alchemy); reference = the ray-traced truth within r",
+        default=PRIMARY.name,
+        help=f"AO method (default {PRIMARY.name}); reference = the ray-traced truth within r",
     )
     r.add_argument(
         "--falloff",
@@ -98,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_render(args) -> int:
+    from app.algorithms import PRIMARY, REGISTRY, lod_views
     from app.commands.options import UsageError, scene_setup
     from app.fileio import check_output
     from app.gl.context import create_context
@@ -110,8 +111,9 @@ def cmd_render(args) -> int:
     view = args.view or ("sheet" if ext == ".png" else "filtered")
     if ext == ".npy" and view not in ("raw", "filtered", "lod"):
         raise UsageError(f"--view {view} with .npy: choose raw, filtered or lod")
-    if view == "lod" and args.algo != "alchemy":
-        raise UsageError(f"--view lod with --algo {args.algo}: the shader LOD is Alchemy's")
+    if view == "lod" and args.algo != "reference" and not REGISTRY[args.algo].lod_view:
+        has = " and ".join(REGISTRY[a].short for a in lod_views())
+        raise UsageError(f"--view lod with --algo {args.algo}: the shader LOD is {has}'s")
     if args.algo == "reference" and view == "full":
         raise UsageError("--view full with --algo reference: the truth has no guard band")
     if args.rays < 1:
@@ -127,7 +129,7 @@ def cmd_render(args) -> int:
     ctx = create_context()
     try:
         pipe = Pipeline(ctx, scene, args.size, params)
-        algo = "alchemy" if args.algo == "reference" else args.algo
+        algo = PRIMARY.name if args.algo == "reference" else args.algo
         pipe.render(camera, algos=(algo,))
         if args.algo == "reference":
             write_reference(pipe, args, view, ext)
@@ -140,16 +142,20 @@ def cmd_render(args) -> int:
 
 
 def write_outputs(pipe, args, scene, params, view: str, ext: str) -> None:
+    from app.algorithms import REGISTRY
+    from app.params import BY_NAME
     from app.views import sheet, view_image, write_npy, write_png
 
     out, algo = args.out, args.algo
     if ext == ".npy":
-        arr = pipe.read_spp() if view == "lod" else pipe.read_ao(view, algo=algo)
+        arr = pipe.read_spp(algo=algo) if view == "lod" else pipe.read_ao(view, algo=algo)
         write_npy(arr, out)
     elif view == "sheet":
         title = f"{scene.name} · {args.size[0]}×{args.size[1]} · {algo} · r = {params.r:.3g} m"
-        if algo == "alchemy":
-            title += f" · σ = {params.sigma:.3g} · k = {params.k:g} · s = {params.s}"
+        a = REGISTRY[algo]
+        for name in dict.fromkeys((a.radius, *a.tone, *a.samples)):
+            if name != "r":  # already in the title
+                title += f" · {BY_NAME[name].symbol} = {params[name]:.3g}"
         write_png(sheet(pipe, title, algo=algo), out)
     else:
         write_png(view_image(pipe, view, algo=algo), out)

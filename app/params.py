@@ -79,6 +79,10 @@ class Param:
     # The preset section the entry is written in (app/presets.py: "ao", "lod", "gbuffer",
     # "filter"); None = tool state, kept in workspaces and never in an engine's preset.
     section: str | None = None
+    # Follows the obscurance radius r unless a layer gives it: value = c·r^n for
+    # ``per_r = (c, n)``, clamped into [lo, hi] (σ is a length ∝ r, ε an area ∝ r², every
+    # method's own radius = r). None: independent of r. R_FOLLOWERS and follow_r read it.
+    per_r: tuple[float, int] | None = None
 
     def range_text(self) -> str:
         if self.type is bool:
@@ -173,6 +177,7 @@ TABLE: tuple[Param, ...] = (
         doc="Strength multiplier σ (= π·u). Higher = darker shadowing, lower = lighter. σ = 0 "
         "gives A = 1. A length: scene default 0.25·L (SIGMA_PER_R), L the scene's default r.",
         section="ao",
+        per_r=(SIGMA_PER_R, 1),
     ),
     Param(
         name="k",
@@ -213,6 +218,7 @@ TABLE: tuple[Param, ...] = (
         log=True,
         doc="Added to v·v in the denominator. Scene default 1e-5·(L/1 m)².",
         section="ao",
+        per_r=(EPSILON_PER_R2, 2),
     ),
     Param(
         name="s",
@@ -451,6 +457,7 @@ TABLE: tuple[Param, ...] = (
         stage="vo",
         doc="Radius R of the sphere whose occupied volume is measured. Scene default: the "
         "same as r (R_FRACTION × bounding-box diagonal).",
+        per_r=(1.0, 1),
     ),
     Param(
         name="vo_samples",
@@ -523,6 +530,7 @@ TABLE: tuple[Param, ...] = (
         doc="World-space radius of influence R: samples farther than R from P are ignored. "
         "Scene default: the same as r. At least R_MIN = 1e-12 m (scene_defaults' floor), so "
         "the shader's 1/R² stays finite in float32.",
+        per_r=(1.0, 1),
     ),
     Param(
         name="hbao_directions",
@@ -724,20 +732,23 @@ def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
     return out
 
 
-# What follows r unless given: σ, ε and the VO and HBAO radii (every method measures the same
-# neighbourhood as Alchemy's r unless told otherwise).
-R_FOLLOWERS = ("sigma", "epsilon", "vo_R", "hbao_R")
+# What follows r unless given: every entry with ``per_r`` (σ, ε and each method's own radius:
+# every method measures the same neighbourhood as Alchemy's r unless told otherwise). A new
+# method's radius joins by ``per_r=(1.0, 1)`` in its entry; nothing here names it.
+R_FOLLOWERS = tuple(p.name for p in TABLE if p.per_r is not None)
 
 
 def follow_r(r: float) -> dict[str, float]:
-    """σ, ε, vo_R and hbao_R for an obscurance radius r (m): the values that keep A unchanged
-    when a scene and its r are scaled together."""
-    return {
-        "sigma": min(SIGMA_PER_R * r, BY_NAME["sigma"].hi),
-        "epsilon": min(EPSILON_PER_R2 * r * r, BY_NAME["epsilon"].hi),
-        "vo_R": r,
-        "hbao_R": max(r, BY_NAME["hbao_R"].lo),
-    }
+    """Every :data:`R_FOLLOWERS` entry for an obscurance radius r (m), c·r^n clamped into its
+    range: the values that keep A unchanged when a scene and its r are scaled together."""
+    out = {}
+    for p in TABLE:
+        if p.per_r is not None:
+            c, n = p.per_r
+            lo = -math.inf if p.lo is None else p.lo
+            hi = math.inf if p.hi is None else p.hi
+            out[p.name] = min(max(c * r**n, lo), hi)
+    return out
 
 
 def scene_defaults(diagonal: float) -> dict[str, float]:
@@ -748,7 +759,7 @@ def scene_defaults(diagonal: float) -> dict[str, float]:
 
 
 def over(base: Mapping[str, Any], changes: Mapping[str, Any]) -> Params:
-    """``changes`` over ``base``. When the changes move r, each of σ, ε, vo_R and hbao_R that
+    """``changes`` over ``base``. When the changes move r, each of :data:`R_FOLLOWERS` that
     they do not give and that still has the value following ``base``'s r follows the new r;
     one that was edited stays. The one rule behind every layering of defaults."""
     base = base if isinstance(base, Params) else Params(base)
@@ -767,7 +778,7 @@ def over(base: Mapping[str, Any], changes: Mapping[str, Any]) -> Params:
 
 def layered(diagonal: float, *layers: Mapping[str, Any]) -> Params:
     """Table < scene (:func:`scene_defaults`) < each of ``layers`` in turn (a preset, then
-    ``--set``): later layers win, and whatever no layer gives among σ, ε, vo_R and hbao_R
+    ``--set``): later layers win, and whatever no layer gives among :data:`R_FOLLOWERS`
     follows the final r (:func:`over`), so ``--set r=0.5`` alone keeps the look that
     r = 0.5 m has. The CLI, the GUI and the stability matrix all layer through here."""
     table = {p.name: p.default for p in TABLE}

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
-from app.algorithms import ALGOS, REGISTRY
+from app.algorithms import ALGOS, PRIMARY, REGISTRY
 from app.camera import Camera, perspective, proj_scale
 from app.gl.programs import ProgramCache
 from app.params import Params, guard_band_px, px_scale
@@ -44,12 +44,12 @@ from app.passes.upsample import (
     upsample_io_words,
 )
 
-# The screen-space AO algorithms a frame can run (app/algorithms.py): Alchemy AO (§1),
-# Volumetric Obscurance (§3), HBAO (§4). The choice is a render() argument, not a parameter.
+# The screen-space AO algorithms a frame can run (app/algorithms.py's registry). The choice is a
+# render() argument, not a parameter; PRIMARY (Alchemy) is the default and always allocated.
 __all__ = ["ALGOS", "FrameInfo", "Pipeline", "pass_names"]
 
 
-def pass_names(algos=("alchemy",), ao_scale: float = 1.0) -> tuple[str, ...]:
+def pass_names(algos=(PRIMARY.name,), ao_scale: float = 1.0) -> tuple[str, ...]:
     """The keys of FrameInfo.times_ms for a frame of these algorithms (at half resolution,
     ``ao_scale = 0.5``, also "downsample" and "<algo>.upsample")."""
     if ao_scale == 1.0:
@@ -74,8 +74,15 @@ class FrameInfo:
     proj: np.ndarray
     proj_scale: float
     times_ms: dict[str, float] = field(default_factory=dict)
-    algos: tuple[str, ...] = ("alchemy",)
+    algos: tuple[str, ...] = (PRIMARY.name,)
     ao_scale: float = 1.0
+
+
+def _check_lod(view: str, algo: str) -> None:
+    """The "lod" view shows a shader LOD's bands: only a method with ``lod_view`` has one."""
+    if view == "lod" and algo in REGISTRY and not REGISTRY[algo].lod_view:
+        has = " and ".join(a.short for a in REGISTRY.values() if a.lod_view)
+        raise ValueError(f"view 'lod' with algo {algo!r}: the shader LOD is {has}'s only")
 
 
 class Pipeline:
@@ -94,12 +101,12 @@ class Pipeline:
         self.buffers = SceneBuffers(ctx, scene)
         self.gbuffer = GBufferPass(ctx, self.programs)
         self.ao_passes = {a: REGISTRY[a].pass_class(ctx, self.programs) for a in ALGOS}
-        self.alchemy = self.ao_passes["alchemy"]
-        self.bilateral = BilateralPass(ctx, self.programs)  # Alchemy's filter targets
-        self.filters = {a: BilateralPass(ctx, self.programs) for a in ALGOS if a != "alchemy"}
-        self.filters["alchemy"] = self.bilateral
-        # Algorithms whose targets exist; VO and HBAO allocate theirs on first use.
-        self.active: list[str] = ["alchemy"]
+        self.alchemy = self.ao_passes[PRIMARY.name]  # the primary method's pass and filter
+        self.bilateral = BilateralPass(ctx, self.programs)
+        self.filters = {a: BilateralPass(ctx, self.programs) for a in ALGOS if a != PRIMARY.name}
+        self.filters[PRIMARY.name] = self.bilateral
+        # Algorithms whose targets exist; the others allocate theirs on first use.
+        self.active: list[str] = [PRIMARY.name]
         self.composite = CompositePass(ctx, self.programs)
         # ao_scale = 0.5: the half-size G-buffer copy and one upsampler per algorithm.
         self.downsample = DownsamplePass(ctx, self.programs)
@@ -198,7 +205,7 @@ class Pipeline:
         self,
         camera: Camera,
         timed: bool = False,
-        algos=("alchemy",),
+        algos=(PRIMARY.name,),
         gpu_timer=None,
         reuse_gbuffer: bool = False,
         rotation: float = 0.0,
@@ -323,22 +330,22 @@ class Pipeline:
         """Refuse to read an algorithm's targets that the last frame did not fill."""
         if algo not in ALGOS:
             raise ValueError(f"algo = {algo!r}: must be one of {', '.join(ALGOS)}")
-        if algo == "alchemy" and (self.frame is None or "alchemy" in self.frame.algos):
-            return  # (a test may fill Alchemy's targets by hand)
+        if algo == PRIMARY.name and (self.frame is None or algo in self.frame.algos):
+            return  # (a test may fill the primary method's targets by hand)
         if self.frame is None or algo not in self.frame.algos:
             ran = "no frame yet" if self.frame is None else f"the last frame ran {self.frame.algos}"
             raise RuntimeError(
                 f"no {algo} output: {ran}; render(camera, algos=(..., {algo!r})) first"
             )
 
-    def read_ao(self, which: str = "filtered", crop: bool = True, algo: str = "alchemy"):
+    def read_ao(self, which: str = "filtered", crop: bool = True, algo: str = PRIMARY.name):
         """(h, w) float32 A in [0, 1] of ``algo``; ``which`` = raw | filtered."""
         self._rendered(algo)
         if which not in ("raw", "filtered"):
             raise ValueError(f"which = {which!r}: must be raw or filtered")
         return self._crop(read_float(self._output(algo, which))[..., 0], crop)
 
-    def read_spp(self, crop: bool = True, algo: str = "alchemy") -> np.ndarray:
+    def read_spp(self, crop: bool = True, algo: str = PRIMARY.name) -> np.ndarray:
         """(h, w) float32 samples taken per pixel by ``algo``."""
         self._rendered(algo)
         return self._crop(read_float(self._output(algo, "spp"))[..., 0], crop)
@@ -412,9 +419,9 @@ class Pipeline:
         """(w, h) of a view's image: the render size, or with the guard band for ``full``."""
         return self.full_size if view == "full" else self.size
 
-    def image(self, view: str, algo: str = "alchemy", target=None) -> np.ndarray | None:
+    def image(self, view: str, algo: str = PRIMARY.name, target=None) -> np.ndarray | None:
         """(h, w, 3) uint8 sRGB of one view of the last frame (``full`` keeps the guard);
-        raw, filtered, lit and full show ``algo``'s AO (lod is Alchemy's shader LOD only).
+        raw, filtered, lit and full show ``algo``'s AO (lod: only a method with ``lod_view``).
 
         ``target``: a caller-owned RGBA8 framebuffer of :meth:`view_size` to composite into on
         the GPU instead; nothing is read back and None is returned (the GUI's views)."""
@@ -422,8 +429,7 @@ class Pipeline:
             raise ValueError(f"unknown view {view!r}; valid: {', '.join(VIEWS)}")
         if self.frame is None:
             raise RuntimeError("render() a frame before asking for its image")
-        if view == "lod" and algo != "alchemy":
-            raise ValueError(f"view 'lod' with algo {algo!r}: the shader LOD is Alchemy's only")
+        _check_lod(view, algo)
         previous = self.ctx.fbo
         img = self.composite.run(view, target=target, **self._composite_inputs(algo))
         _rebind(previous)
@@ -445,7 +451,7 @@ class Pipeline:
             "env_key": self._gbuffer_serial,
         }
 
-    def images(self, views, textures, algo: str = "alchemy") -> None:
+    def images(self, views, textures, algo: str = PRIMARY.name) -> None:
         """Composite several views of the last frame of one size (not ``full``) in one pass,
         each into its caller-owned RGBA8 texture (the GUI's views; CompositePass.run_views):
         the same images as :meth:`image` gives one by one."""
@@ -454,8 +460,8 @@ class Pipeline:
                 raise ValueError(f"view {view!r}: one of {', '.join(VIEWS)} but full")
         if self.frame is None:
             raise RuntimeError("render() a frame before asking for its images")
-        if "lod" in views and algo != "alchemy":
-            raise ValueError(f"view 'lod' with algo {algo!r}: the shader LOD is Alchemy's only")
+        for view in views:
+            _check_lod(view, algo)
         previous = self.ctx.fbo
         self.composite.run_views(views, textures, **self._composite_inputs(algo))
         _rebind(previous)

@@ -13,6 +13,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 from PIL.PngImagePlugin import PngInfo
 
+from app.algorithms import PRIMARY
 from app.fileio import TOOL, atomic_write
 from app.passes import composite
 from app.passes.composite import VIEW_TITLES
@@ -92,7 +93,7 @@ def lod_legend(img: np.ndarray, spb: int, bands: int, lod: bool) -> np.ndarray:
     return np.concatenate([img, np.asarray(key)], axis=0)
 
 
-def view_image(pipeline, view: str, algo: str = "alchemy") -> np.ndarray:
+def view_image(pipeline, view: str, algo: str = PRIMARY.name) -> np.ndarray:
     """One view of the pipeline's last frame, with the LOD key where it needs one."""
     img = pipeline.image(view, algo=algo)
     if view == "lod":
@@ -102,7 +103,7 @@ def view_image(pipeline, view: str, algo: str = "alchemy") -> np.ndarray:
 
 
 def sheet(
-    pipeline, title: str = "", views: Sequence[str] = SHEET_VIEWS, algo: str = "alchemy"
+    pipeline, title: str = "", views: Sequence[str] = SHEET_VIEWS, algo: str = PRIMARY.name
 ) -> np.ndarray:
     """The labelled 2×2 comparison sheet of the last frame."""
     tiles = [caption(view_image(pipeline, v, algo), VIEW_TITLES[v]) for v in views]

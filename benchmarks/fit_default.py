@@ -50,6 +50,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from app import DEFAULT_SCENE, ROOT
+from app.algorithms import PRIMARY
 from app.analysis import metrics, reference
 from app.analysis.compare import CALIBRATION_ORBIT_DEG, orbit
 from app.analysis.tune import pooled_rmse
@@ -60,6 +61,7 @@ from app.pipeline import Pipeline
 from app.scene import load_scene
 
 OLD_SIGMA_PER_R = 1.0  # σ = r, the default before this fit
+G = PRIMARY.truth  # the falloff g that σ is fitted to (the method whose default this is)
 # Every other scene in alphabetical order; the rest and the gear stage are held out.
 FIT_SET = ("ArmorKnight", "Ingenuity", "JapaneseTemple", "SampleBuilding", "SteampunkRobot")
 GRID = tuple(float(x) for x in np.geomspace(0.08, 1.2, 138))  # ≈ 2 % steps
@@ -88,12 +90,12 @@ class SceneFit:
         self.r = float(self.base.r)
         cam0 = self.scene.default_camera(size[0] / size[1])
         self.cameras = [cam0, orbit(cam0, CALIBRATION_ORBIT_DEG)]
-        self.pipes, self.truths, self.masks = [], {"alchemy": [], "ao": []}, []
+        self.pipes, self.truths, self.masks = [], {G: [], "ao": []}, []
         self.trace_s, self.cached = 0.0, True
         for cam in self.cameras:
             pipe = Pipeline(ctx, self.scene, size, self.base, programs=programs)
             pipe.render(cam)
-            res = reference.reference_for(pipe, falloff="alchemy", rays=rays, progress=None)
+            res = reference.reference_for(pipe, falloff=G, rays=rays, progress=None)
             self.trace_s += res.seconds
             self.cached &= res.from_cache
             for f in self.truths:
@@ -167,7 +169,7 @@ def main(argv=None) -> int:
     ap.add_argument("--size", default="320x180")
     ap.add_argument("--rays", type=int, default=128)
     ap.add_argument("--k", default="1,2", help="contrast exponents to try (comma list)")
-    ap.add_argument("--truth", default="alchemy", choices=("alchemy", "ao"))
+    ap.add_argument("--truth", default=G, choices=(G, "ao"))
     args = ap.parse_args(argv)
     size = tuple(int(v) for v in args.size.lower().split("x"))
     ks = [float(v) for v in args.k.split(",")]
@@ -218,7 +220,7 @@ def main(argv=None) -> int:
         from app import params as app_params
 
         print(f"\nAlchemy σ/r fit: {size[0]}x{size[1]}, {args.rays} rays/pixel, 2 views per scene")
-        print(f"truth: {args.truth} ({'g, u = r/π' if args.truth == 'alchemy' else 'binary'})")
+        print(f"truth: {args.truth} ({'g, u = r/π' if args.truth == G else 'binary'})")
         print(f"renderer: {renderer_name(ctx)}")
         print(f"all {len(fits)} scenes: σ/r = {c_all:.4f} → shipped {c_ship:g}")
         print(f"half split, fit set ({len(fit_set)} scenes): σ/r = {c_fit:.4f} → {c_half:g}")
@@ -251,7 +253,7 @@ def main(argv=None) -> int:
             f"worst {np.max(ratios_out):.3f}; LOO mean {np.mean(loo_ratios):.3f}, "
             f"worst {np.max(loo_ratios):.3f}"
         )
-        other = "ao" if args.truth == "alchemy" else "alchemy"
+        other = "ao" if args.truth == G else G
         gains = [f.gain(truth=other) for f in fits]
         print(
             f"gain at σ = r against the other truth ({other}): median {np.median(gains):.3f} "

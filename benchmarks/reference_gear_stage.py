@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from app import DEFAULT_SCENE
+from app.algorithms import PRIMARY
 from app.analysis import heatmap, metrics
 from app.analysis.reference import reference_for
 from app.camera import Camera, clip_planes_for
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
         pipe.render(cam)
         t0 = time.perf_counter()
         ref = reference_for(
-            pipe, falloff="alchemy", rays=args.rays, cache=not args.no_cache, progress=True
+            pipe, falloff=PRIMARY.truth, rays=args.rays, cache=not args.no_cache, progress=True
         )
         wall = time.perf_counter() - t0
         how = "loaded from cache" if ref.from_cache else "traced"

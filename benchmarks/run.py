@@ -44,8 +44,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from app import DEFAULT_SCENE, SAMPLE_SCENE_DIR  # noqa: E402
-from app.algorithms import ALGOS, REGISTRY  # noqa: E402
-from app.analysis import metrics, plot, sweep  # noqa: E402
+from app.algorithms import ALGOS, PRIMARY, REGISTRY  # noqa: E402
+from app.analysis import metrics, plot, reference, sweep  # noqa: E402
 from app.analysis.bench import time_profiles  # noqa: E402
 from app.gl.context import create_context, is_software, renderer_name  # noqa: E402
 from app.params import Params, scene_defaults  # noqa: E402
@@ -62,16 +62,8 @@ FILTER_RADII = (6, 2)  # the shipped R = 6 (13 px), and R = 2 (5 px)
 
 
 def ladder(algo: str, n: int) -> dict:
-    """The settings that spend ``n`` samples per pixel."""
-    if algo == "alchemy":
-        return {"s": n}
-    if algo == "vo":
-        return {"vo_samples": n}
-    return (
-        {"hbao_directions": 8, "hbao_steps": 3}
-        if n == 24
-        else {"hbao_directions": 4, "hbao_steps": n // 4}
-    )
+    """The settings that spend ``n`` samples per pixel (the registry entry's ``at_budget``)."""
+    return REGISTRY[algo].at_budget(n)
 
 
 def machine() -> str:
@@ -124,7 +116,7 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
                 gain = metrics.fit_gain(est, truth, view.mask)
                 cal = metrics.evaluate(est, truth, view.mask, gain=gain, with_flip=False)
                 # The same image against one common truth: binary AO within r.
-                ao = view.refs["alchemy"].get("ao")[0]
+                ao = view.refs[reference.traced_as("ao")].get("ao")[0]
                 cal_ao = metrics.evaluate(
                     est, ao, view.mask, gain=metrics.fit_gain(est, ao, view.mask), with_flip=False
                 )
@@ -211,58 +203,68 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
 
 
 def tables(scene_name: str, size, case) -> list[str]:
+    """The matched-budget and matched-error tables of one scene and size, for every method of
+    the registry (ratios to the primary method, Alchemy)."""
     rows = case["rows"]
     by = {(r["algo"], r["n"]): r for r in rows if r["R"] == FILTER_RADII[0]}
+    first, others = PRIMARY.name, [a for a in ALGOS if a != PRIMARY.name]
+    short = {a: REGISTRY[a].short for a in ALGOS}
+    me = short[first]
     out = [f"### {scene_name} at {size[0]}×{size[1]}", ""]
     out.append(
         f"Matched sample budget (N samples per pixel, filter R = {FILTER_RADII[0]}; ms are "
-        "medians; ratio = method / Alchemy):"
+        f"medians; ratio = method / {me}):"
     )
     out.append("")
-    out.append(
-        "| N | Alchemy AO ms | VO AO ms | HBAO AO ms | VO/Alch AO | HBAO/Alch AO | "
-        "Alch AO+filter ms | VO/Alch AO+filter | HBAO/Alch AO+filter | cal. RMSE "
-        "Alch / VO / HBAO |"
+    cols = (
+        ["N"]
+        + [f"{short[a]} AO ms" for a in ALGOS]
+        + [f"{short[a]}/{me} AO" for a in others]
+        + [f"{me} AO+filter ms"]
+        + [f"{short[a]}/{me} AO+filter" for a in others]
+        + ["cal. RMSE " + " / ".join(short[a] for a in ALGOS)]
     )
-    out.append("|---|---|---|---|---|---|---|---|---|---|")
+    out.append("| " + " | ".join(cols) + " |")
+    out.append("|" + "---|" * len(cols))
     for n in BUDGETS:
-        a, v, h = by[("alchemy", n)], by[("vo", n)], by[("hbao", n)]
-        out.append(
-            f"| {n} | {a['ao_ms']:.1f} | {v['ao_ms']:.1f} | {h['ao_ms']:.1f} | "
-            f"{v['ao_ms'] / a['ao_ms']:.2f} | {h['ao_ms'] / a['ao_ms']:.2f} | "
-            f"{a['time_ms']:.1f} | {v['time_ms'] / a['time_ms']:.2f} | "
-            f"{h['time_ms'] / a['time_ms']:.2f} | {a['cal_rmse']:.4f} / {v['cal_rmse']:.4f} / "
-            f"{h['cal_rmse']:.4f} |"
+        r = {a: by[(a, n)] for a in ALGOS}
+        cells = (
+            [str(n)]
+            + [f"{r[a]['ao_ms']:.1f}" for a in ALGOS]
+            + [f"{r[a]['ao_ms'] / r[first]['ao_ms']:.2f}" for a in others]
+            + [f"{r[first]['time_ms']:.1f}"]
+            + [f"{r[a]['time_ms'] / r[first]['time_ms']:.2f}" for a in others]
+            + [" / ".join(f"{r[a]['cal_rmse']:.4f}" for a in ALGOS)]
         )
+        out.append("| " + " | ".join(cells) + " |")
     out += [
         "",
-        "Matched error: E = the largest of the three methods' best calibrated RMSE "
-        "over N × R (the finest error all three reach); the AO + filter time each needs to "
-        "reach E, interpolated along its own front (time vs calibrated RMSE):",
+        f"Matched error: E = the largest of the {len(ALGOS)} methods' best calibrated RMSE "
+        f"over N × R (the finest error all {len(ALGOS)} reach); the AO + filter time each "
+        "needs to reach E, interpolated along its own front (time vs calibrated RMSE):",
         "",
     ]
-    out.append(
-        "| truth | E | best RMSE Alch / VO / HBAO | Alchemy ms | VO ms | HBAO ms | "
-        "VO/Alch | HBAO/Alch |"
+    cols = (
+        ["truth", "E", "best RMSE " + " / ".join(short[a] for a in ALGOS)]
+        + [f"{short[a]} ms" for a in ALGOS]
+        + [f"{short[a]}/{me}" for a in others]
     )
-    out.append("|---|---|---|---|---|---|---|---|")
+    out.append("| " + " | ".join(cols) + " |")
+    out.append("|" + "---|" * len(cols))
     for key, label in (("cal_rmse", "own falloff"), ("cal_rmse_ao", "binary AO (common)")):
         best = {a: min(r[key] for r in rows if r["algo"] == a) for a in ALGOS}
         e = max(best.values())
         t = {a: time_at_error([r for r in rows if r["algo"] == a], e, key) for a in ALGOS}
-        out.append(
-            f"| {label} | {e:.4f} | "
-            + " / ".join(f"{best[a]:.4f}" for a in ALGOS)
-            + " | "
-            + " | ".join(f"{t[a]:.1f}" for a in ALGOS)
-            + " | "
-            + " | ".join(f"{t[a] / t['alchemy']:.2f}" for a in ALGOS[1:])
-            + " |"
+        cells = (
+            [label, f"{e:.4f}", " / ".join(f"{best[a]:.4f}" for a in ALGOS)]
+            + [f"{t[a]:.1f}" for a in ALGOS]
+            + [f"{t[a] / t[first]:.2f}" for a in others]
         )
+        out.append("| " + " | ".join(cells) + " |")
     shipped = " / ".join(f"{min(r['rmse'] for r in rows if r['algo'] == a):.4f}" for a in ALGOS)
     out += [
         "",
-        f"Best RMSE as shipped (Alchemy / VO / HBAO): {shipped}; G-buffer "
+        f"Best RMSE as shipped ({' / '.join(short[a] for a in ALGOS)}): {shipped}; G-buffer "
         f"{rows[0]['gbuffer_ms']:.1f} ms (shared, not counted).",
         "",
     ]

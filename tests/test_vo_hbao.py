@@ -9,6 +9,7 @@ import numpy as np
 import oracle_vo_hbao
 import pytest
 
+from app.algorithms import REGISTRY
 from app.camera import Camera
 from app.params import ParamError, Params, px_scale, scene_defaults
 from app.passes import hbao, vo
@@ -20,7 +21,14 @@ from app.synthetic import box, flat_plane, make_scene, wall_on_floor
 import oracle
 from conftest import gl_rows, helmet_camera, sample_scene_files
 
-SCREEN_SPACE = ("vo", "hbao")
+# Every method beside the primary one (its own tests: test_alchemy.py): the crease and the
+# shared-filter tests pick a new registry entry up by themselves.
+SCREEN_SPACE = tuple(a for a in ALGOS if not REGISTRY[a].primary)
+
+
+def radii(value: float) -> dict:
+    """Every non-primary method's own radius at ``value`` (m)."""
+    return {REGISTRY[a].radius: value for a in SCREEN_SPACE}
 
 
 def run_oracle(algo, pipe, params):
@@ -118,7 +126,7 @@ def floor_bins(pipe, algo, edges):
 @pytest.mark.parametrize("algo", SCREEN_SPACE)
 def test_crease_darker_than_open_floor(make_pipeline, algo):
     scene, cam = wall_on_floor()
-    pipe = make_pipeline(scene, (320, 180), Params({"vo_R": 1.0, "hbao_R": 1.0}))
+    pipe = make_pipeline(scene, (320, 180), Params(radii(1.0)))
     pipe.render(cam, algos=(algo,))
     near, mid, far = floor_bins(pipe, algo, [(0, 0.15), (0.4, 0.6), (1.5, 3.0)])
     assert near < far - 0.2, (near, far)
@@ -170,7 +178,7 @@ def test_pair_rejection_removes_the_halo_of_a_floating_occluder(make_pipeline):
 
 @pytest.mark.parametrize("algo", SCREEN_SPACE)
 def test_shared_bilateral_filter_runs_on_each_algorithm(make_pipeline, helmet, algo):
-    params = Params({**scene_defaults(helmet.diagonal), "vo_R": 0.25, "hbao_R": 0.25})
+    params = Params({**scene_defaults(helmet.diagonal), **radii(0.25)})
     pipe = make_pipeline(helmet, (160, 90), params)
     pipe.render(helmet_camera(helmet), algos=("alchemy", algo))
     pos, nrm = (gl_rows(a) for a in pipe.read_gbuffer())
@@ -187,7 +195,7 @@ def test_shared_bilateral_filter_runs_on_each_algorithm(make_pipeline, helmet, a
 
 def test_render_selects_algorithms_and_times_each_pass(make_pipeline):
     scene, cam = wall_on_floor()
-    pipe = make_pipeline(scene, (96, 54), Params({"vo_R": 1.0, "hbao_R": 1.0}))
+    pipe = make_pipeline(scene, (96, 54), Params(radii(1.0)))
     info = pipe.render(cam, timed=True, algos=ALGOS)
     assert info.algos == ALGOS
     want = {"gbuffer"} | {f"{a}.{p}" for a in ALGOS for p in ("ao", "filter")}

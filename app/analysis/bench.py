@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import moderngl
 
+from app.algorithms import PRIMARY
 from app.gl.context import is_software, renderer_name
 
 
@@ -106,7 +107,7 @@ class FloorTime:
         }
 
 
-def time_floors(pipe, camera, algos=("alchemy",), repeat: int = 5, warmup: int = 2):
+def time_floors(pipe, camera, algos=(PRIMARY.name,), repeat: int = 5, warmup: int = 2):
     """Render one frame of ``algos``, then time each AO and filter pass again on its inputs
     and its FETCH_ONLY floor (``Pipeline.floor_steps``), alternating pass and floor (A, B,
     B, A, …) for ``repeat`` rounds after ``warmup`` untimed ones. → {name: FloorTime}."""
@@ -129,7 +130,7 @@ def time_floors(pipe, camera, algos=("alchemy",), repeat: int = 5, warmup: int =
     }
 
 
-def time_profiles(pipe, camera, profiles, algos=("alchemy",), repeat=5, warmup=1):
+def time_profiles(pipe, camera, profiles, algos=(PRIMARY.name,), repeat=5, warmup=1):
     """Time several parameter sets (``profiles``: Params) on one pipeline and camera,
     interleaved: each round renders every profile once, timed, so drift on a shared machine
     lands on every profile alike instead of on whichever came last. ``algos``: the algorithms
@@ -170,7 +171,7 @@ def time_profiles(pipe, camera, profiles, algos=("alchemy",), repeat=5, warmup=1
     ]
 
 
-def time_passes(pipe, camera, algos=("alchemy",), repeat: int = 5, warmup: int = 2) -> Timing:
+def time_passes(pipe, camera, algos=(PRIMARY.name,), repeat: int = 5, warmup: int = 2) -> Timing:
     """Render ``warmup`` untimed frames, then ``repeat`` timed ones; per pass the median and
     the min–max over the timed runs (ms)."""
     if repeat < 1:

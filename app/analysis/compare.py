@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.algorithms import ALGOS, REGISTRY
+from app.algorithms import ALGOS, PRIMARY, REGISTRY
 from app.analysis import heatmap, metrics, reference
 from app.analysis.bench import time_passes
 from app.camera import Camera
@@ -82,6 +82,11 @@ def _truth(refs, falloff: str):
     return refs[reference.traced_as(falloff)].get(falloff)
 
 
+def _common(refs) -> reference.ReferenceResult:
+    """The trace of binary AO, the truth common to every method (its mask and stderr)."""
+    return refs[reference.traced_as("ao")]
+
+
 def run_compare(
     ctx,
     scene,
@@ -113,13 +118,13 @@ def run_compare(
         for a in ALGOS:
             truth, _ = _truth(cal_refs, REGISTRY[a].truth)
             gains[a] = metrics.fit_gain(
-                pipe.read_ao("filtered", algo=a), truth, cal_refs["alchemy"].mask
+                pipe.read_ao("filtered", algo=a), truth, _common(cal_refs).mask
             )
 
         pipe.render(camera, algos=ALGOS)
         say(f"reference for the main view ({rays} rays/pixel)…")
         refs = _references(pipe, rays, progress=True)
-        mask = refs["alchemy"].mask
+        mask = _common(refs).mask
         env = pipe.image("env")
         results = []
         for a in ALGOS:
@@ -153,7 +158,7 @@ def run_compare(
                 "rays_per_pixel": rays,
                 "r": float(params["r"]),
                 "seconds": float(sum(r.seconds for r in refs.values())),
-                "median_stderr": float(np.median(refs["alchemy"].stderr[mask])),
+                "median_stderr": float(np.median(_common(refs).stderr[mask])),
             },
             "calibration": {
                 "view": f"camera orbited {CALIBRATION_ORBIT_DEG:g}° about its target",
@@ -194,7 +199,8 @@ def _error_legend(shape) -> np.ndarray:
 def _write_pictures(out_dir, env, results, refs, mask, pipe) -> None:
     """sheet.png: rows lit / AO / signed error (bars left out; the first column is their key)
     and, per method, error_<method>.png with its colour bar."""
-    ref_a, ref_se = refs["alchemy"].A, refs["alchemy"].stderr
+    ref_a, ref_se = _truth(refs, PRIMARY.truth)
+    ref_rays = refs[reference.traced_as(PRIMARY.truth)].rays
 
     def err_tile(est, truth_name):
         return heatmap.signed_error_map(est, _truth(refs, truth_name)[0], mask, colour_bar=False)
@@ -208,10 +214,11 @@ def _write_pictures(out_dir, env, results, refs, mask, pipe) -> None:
     ]
     for res in results:
         label = REGISTRY[res.algo].title
-        if res.algo == "alchemy":
-            cols_lit.append(caption(modulate(env, res.raw), "Alchemy raw"))
-            cols_ao.append(caption(grey(res.raw), "Alchemy raw: A"))
-            cols_err.append(caption(err_tile(res.raw, "alchemy"), "Alchemy raw − truth"))
+        if REGISTRY[res.algo].primary:  # its unfiltered AO too
+            short = REGISTRY[res.algo].short
+            cols_lit.append(caption(modulate(env, res.raw), f"{short} raw"))
+            cols_ao.append(caption(grey(res.raw), f"{short} raw: A"))
+            cols_err.append(caption(err_tile(res.raw, res.truth), f"{short} raw − truth"))
         cols_lit.append(caption(modulate(env, res.filtered), f"{label} (filtered)"))
         cols_ao.append(
             caption(
@@ -227,7 +234,7 @@ def _write_pictures(out_dir, env, results, refs, mask, pipe) -> None:
         write_png(err, out_dir / f"error_{res.algo}.png")
     cols_lit.append(caption(modulate(env, ref_a), "Reference (ray traced)"))
     cols_ao.append(
-        caption(grey(ref_a), "Reference: A (Alchemy falloff)", f"{refs['alchemy'].rays} rays/pixel")
+        caption(grey(ref_a), f"Reference: A ({PRIMARY.short} falloff)", f"{ref_rays} rays/pixel")
     )
     se = heatmap.value_map(ref_se, mask, colour_bar=False)
     cols_err.append(

@@ -64,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from app.algorithms import ALGOS, REGISTRY, owner_of
+from app.algorithms import ALGOS, PRIMARY, REGISTRY, owner_of
 from app.algorithms import get as get_algorithm
 from app.analysis import metrics
 from app.analysis.sweep import (
@@ -529,7 +529,8 @@ class Tone:
 
 
 def fit_tone(evaluator: Evaluator, ev: Evaluation, refine_k: bool = True) -> Tone:
-    """Render ``ev`` with its gain folded into σ (or c), verify; for Alchemy also narrow k."""
+    """Render ``ev`` with its gain folded into σ (or c), verify; then narrow the method's further
+    tone parameters (Alchemy's k) by factors."""
     algo = evaluator.algo
     name = REGISTRY[algo].gain
     hi = BY_NAME[name].hi
@@ -560,26 +561,26 @@ def fit_tone(evaluator: Evaluator, ev: Evaluation, refine_k: bool = True) -> Ton
     best = (first, err, each)
     if err > ev.error:  # the fit made it worse (clamping): keep the shipped tone
         best = (p0, ev.error, ev.per_view)
-    if algo == "alchemy" and refine_k:
-        k_lo, k_hi = BY_NAME["k"].lo, BY_NAME["k"].hi
+    for extra in REGISTRY[algo].tone[1:] if refine_k else ():  # Alchemy's k
+        x_lo, x_hi = BY_NAME[extra].lo, BY_NAME[extra].hi
         for factor in (2.0, math.sqrt(2.0), 2.0**0.25):
             for _ in range(8):  # move by this factor while it helps, then narrow
                 improved = None
-                for k in (best[0].k / factor, best[0].k * factor):
-                    if not k_lo <= k <= k_hi:
+                for x in (best[0][extra] / factor, best[0][extra] * factor):
+                    if not x_lo <= x <= x_hi:
                         continue
-                    trial = with_tone(best[0], k=k)
+                    trial = with_tone(best[0], **{extra: x})
                     if trial is None:
                         continue
                     got = fit_at(trial)
-                    # Only what is needed: k moves for a gain of at least K_GAIN of the error.
+                    # Only what is needed: it moves for a gain of at least K_GAIN of the error.
                     if got[1] < (improved or best)[1] * (1.0 - K_GAIN):
                         improved = got
                 if improved is None:
                     break
                 best = improved
     params = best[0]
-    values = {"sigma": params.sigma, "k": params.k} if algo == "alchemy" else {name: params[name]}
+    values = {n: params[n] for n in REGISTRY[algo].tone}
     return Tone(values, best[1], best[2], evaluator.renders - start_renders)
 
 
@@ -655,7 +656,7 @@ def tune(
     size,
     base: Params,
     *,
-    algo: str = "alchemy",
+    algo: str = PRIMARY.name,
     budget_ms: float | None = None,
     target_error: float | None = None,
     views: int = 3,

@@ -56,15 +56,17 @@ def parse_algos(text: str) -> tuple[str, ...]:
 
 
 def register(sub) -> None:
+    from app.algorithms import ALGOS
     from app.commands.options import add_scene_options
 
+    every = ",".join(ALGOS)  # the registry's methods
     p = sub.add_parser("bench", help="time G-buffer, AO and filter per algorithm on one frame")
     add_scene_options(p)
     p.add_argument(
         "--algo",
-        default="alchemy,vo,hbao",
+        default=every,
         metavar="A,B",
-        help="algorithms to time, comma-separated (default alchemy,vo,hbao)",
+        help="algorithms to time, comma-separated (default: every method, " + every + ")",
     )
     p.add_argument(
         "--repeat",
@@ -102,6 +104,7 @@ def full_lod_words(s: int) -> int:
 
 
 def run(args) -> int:
+    from app.algorithms import PRIMARY
     from app.analysis.bench import time_floors, time_passes
     from app.commands.options import UsageError, scene_setup
     from app.gl.context import create_context
@@ -143,9 +146,10 @@ def run(args) -> int:
     for name, t in timing.passes.items():
         print(f"{name:16s} {t.median_ms:10.2f} {t.min_ms:8.2f} {t.max_ms:8.2f} {io[name]:9.2f}")
     ao = {a: timing.passes[f"{a}.ao"].median_ms for a in algos}
-    if "alchemy" in ao and len(ao) > 1:
-        ratios = ", ".join(f"{a} {ao[a] / ao['alchemy']:.2f}x" for a in algos if a != "alchemy")
-        print(f"AO pass time relative to Alchemy (same frame, same run): {ratios}")
+    first = PRIMARY.name
+    if first in ao and len(ao) > 1:
+        ratios = ", ".join(f"{a} {ao[a] / ao[first]:.2f}x" for a in algos if a != first)
+        print(f"AO pass time relative to {PRIMARY.short} (same frame, same run): {ratios}")
     if floors is not None:
         print_floors(floors, args.repeat)
     if table is not None:
@@ -171,6 +175,7 @@ def print_floors(floors, repeat: int) -> None:
 def talk_table(pipe, scene, camera, args, say) -> list[dict]:
     """One row per talk preset: its parameters (the preset over the scene and ``--set``),
     timed interleaved with the others on ``pipe``'s frame."""
+    from app.algorithms import PRIMARY
     from app.analysis.bench import time_profiles
     from app.derived import samples_per_band
     from app.frontend import resolve_params
@@ -179,22 +184,23 @@ def talk_table(pipe, scene, camera, args, say) -> list[dict]:
     quiet = lambda *a, **k: None  # noqa: E731 - the notices were said for the main frame
     profiles = [resolve_params(scene, p, args.set, say=quiet, camera=camera) for p in paths]
     results = time_profiles(pipe, camera, profiles, repeat=args.repeat)
+    me = PRIMARY.name  # the talk's presets are the primary method's (Alchemy's)
     rows = []
     for path, params, (timing, io) in zip(paths, profiles, results, strict=True):
         talk = TALK_TABLE[path.stem]
-        ao, flt = timing.passes["alchemy.ao"], timing.passes["alchemy.filter"]
+        ao, flt = timing.passes[f"{me}.ao"], timing.passes[f"{me}.filter"]
         rows.append(
             {
                 "preset": path.stem,
                 "platform": talk[0],
                 "samples_per_band": samples_per_band(params["s"], params["max_bands"]),
                 "bands": params["max_bands"],
-                "io_words_per_pixel": io["alchemy.ao"],
+                "io_words_per_pixel": io[f"{me}.ao"],
                 "io_words_full_lod": full_lod_words(params["s"]),
                 "ao_ms": ao.as_dict(),
                 "filter_width": 2 * params["filter_radius"] + 1,
                 "filter_ms": flt.as_dict(),
-                "filter_io_words_per_pixel": io["alchemy.filter"],
+                "filter_io_words_per_pixel": io[f"{me}.filter"],
                 "talk": {
                     "samples_per_band": talk[1],
                     "bands": talk[2],

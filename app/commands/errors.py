@@ -24,8 +24,10 @@ DEFAULT_RAYS = 128
 
 
 def register(sub) -> None:
+    from app.algorithms import ALGOS
     from app.commands.options import add_scene_options
 
+    every = ",".join(ALGOS)  # the registry's methods
     p = sub.add_parser(
         "errors",
         help="where the error comes from: screen space, estimator, noise, filter",
@@ -39,9 +41,9 @@ def register(sub) -> None:
     add_scene_options(p, default_size=DEFAULT_SIZE)
     p.add_argument(
         "--algo",
-        default="alchemy,vo,hbao",
+        default=every,
         metavar="A,B",
-        help="methods, comma-separated (default alchemy,vo,hbao)",
+        help="methods, comma-separated (default: every method, " + every + ")",
     )
     p.add_argument(
         "--rays",

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.algorithms import ALGOS
+from app.algorithms import ALGOS, PRIMARY, REGISTRY
 from app.analysis import stability as S
 
 DEFAULT_SIZE = (320, 180)
@@ -170,24 +170,28 @@ def _value(results, case, algo):
 def highlights(results) -> list[str]:
     """The talk's claims, as measured by the matrix (one line each; missing cases skipped)."""
     out = []
-    b0 = _value(results, "plane d16, β = 0", "alchemy")
-    b1 = _value(results, "plane d16, β = 1e-4", "alchemy")
+    me = PRIMARY.name  # the talk's claims are about its method
+    b0 = _value(results, "plane d16, β = 0", me)
+    b1 = _value(results, "plane d16, β = 1e-4", me)
     if b0 and b1:
         out.append(
-            f"Bias slide (16-bit depth, near 0.5 m, flat plane, Alchemy): β = 0 → {b0.measured};"
-            f" β = 1e-4 → {b1.measured}."
+            f"Bias slide (16-bit depth, near 0.5 m, flat plane, {PRIMARY.short}): β = 0 → "
+            f"{b0.measured}; β = 1e-4 → {b1.measured}."
         )
-    c = _value(results, "touching the near plane", "alchemy")
+    c = _value(results, "touching the near plane", me)
     if c:
-        out.append(f"Near-plane radius clamp (Alchemy): {c.measured}.")
+        out.append(f"Near-plane radius clamp ({PRIMARY.short}): {c.measured}.")
     tilt = {a: _value(results, "crease, camera tilting 10°..70°", a) for a in ALGOS}
     spreads = {a: r.value for a, r in tilt.items() if r is not None and r.value is not None}
     if spreads:
         text = ", ".join(f"{a} {v:.3f}" for a, v in spreads.items())
         line = f"Consistent intensity with angle (crease mean A spread over 10°–70°): {text}"
-        if "alchemy" in spreads and "vo" in spreads:
-            verdict = "holds" if spreads["alchemy"] < spreads["vo"] else "does NOT hold"
-            line += f"; the talk's claim that Alchemy beats VO here {verdict}"
+        for rival in (a for a in spreads if REGISTRY[a].talk_rival and me in spreads):
+            verdict = "holds" if spreads[me] < spreads[rival] else "does NOT hold"
+            line += (
+                f"; the talk's claim that {PRIMARY.short} beats {REGISTRY[rival].short} here "
+                f"{verdict}"
+            )
         out.append(line + ".")
     edge = {a: _value(results, "screen edge, guard band", a) for a in ALGOS}
     edge = {a: r for a, r in edge.items() if r is not None}

@@ -19,8 +19,10 @@ from app.analysis import ROUNDS  # light: the package's __init__ only
 
 
 def register(sub) -> None:
+    from app.algorithms import ALGOS
     from app.commands.options import add_scene_options
 
+    every = ",".join(ALGOS)  # the registry's methods
     p = sub.add_parser(
         "sweep",
         help="time and score a grid of settings against the ray-traced truth; Pareto front",
@@ -36,9 +38,9 @@ def register(sub) -> None:
     add_scene_options(p)
     p.add_argument(
         "--algo",
-        default="alchemy,vo,hbao",
+        default=every,
         metavar="A,B",
-        help="algorithms, comma-separated (default alchemy,vo,hbao)",
+        help="algorithms, comma-separated (default: every method, " + every + ")",
     )
     p.add_argument(
         "--grid",

@@ -26,7 +26,7 @@ from app.analysis import ROUNDS  # light: the package's __init__ only
 
 
 def register(sub) -> None:
-    from app.algorithms import ALGOS
+    from app.algorithms import ALGOS, PRIMARY
     from app.commands.options import add_scene_options
     from app.commands.sweep import add_truth_options
 
@@ -60,7 +60,7 @@ def register(sub) -> None:
         help="start from the shipped preset presets/NAME.json (e.g. geforce580-medium, "
         "xbox360); its other fields stay fixed",
     )
-    p.add_argument("--algo", default="alchemy", choices=ALGOS)
+    p.add_argument("--algo", default=PRIMARY.name, choices=ALGOS)
     p.add_argument(
         "--views",
         type=int,
@@ -252,7 +252,7 @@ def run(args) -> int:
 def write_results(result, out: Path, args=None, force: bool = False) -> list[Path]:
     """The answers as presets (Alchemy) or plain JSON, and the report; returns the paths."""
     from app import presets
-    from app.algorithms import SHARED_LATTICE, owner_of
+    from app.algorithms import REGISTRY, SHARED_LATTICE, owner_of
     from app.fileio import atomic_write_text
 
     out = Path(out)
@@ -284,7 +284,7 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
             "truth": m.get("truth", "world"),
             "thickness": m.get("thickness"),
         }
-        if result.algo == "alchemy":
+        if REGISTRY[result.algo].preset:  # an engine preset holds its settings
             platform = getattr(args, "platform", None) if args is not None else None
             doc = presets.document(
                 ans.params,

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from app.algorithms import ALGOS, REGISTRY
+from app.algorithms import ALGOS, PRIMARY, REGISTRY
 from app.analysis import errors, reference, screen_truth
 from app.analysis.heatmap import signed_error_map
 from app.gui import live_reference
@@ -59,7 +59,7 @@ class Request:
     camera: object
     params: object
     size: tuple[int, int]
-    algos: tuple[str, ...] = ("alchemy",)
+    algos: tuple[str, ...] = (PRIMARY.name,)
 
     @property
     def key(self) -> tuple:
@@ -99,7 +99,7 @@ class LiveDecomposition:
         self.rotations = int(rotations)
         self.threads = int(threads)
         self.cache = cache
-        self.algos: tuple[str, ...] = ("alchemy",)  # the methods asked for (the panel's ticks)
+        self.algos: tuple[str, ...] = (PRIMARY.name,)  # the methods asked for (the panel's ticks)
         self.key: tuple | None = None
         self.stage = "idle"  # idle | waiting | rendering | tracing | done | failed
         self.status = ""
@@ -122,7 +122,7 @@ class LiveDecomposition:
         return self.stage in ("waiting", "rendering", "tracing")
 
     def set_algos(self, algos) -> None:
-        self.algos = tuple(a for a in ALGOS if a in set(algos) | {"alchemy"})
+        self.algos = tuple(a for a in ALGOS if a in set(algos) | {PRIMARY.name})
 
     def reset(self) -> None:
         """Drop the result and cancel what is in flight."""

@@ -21,11 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FALLOFF = "alchemy"
+from app.algorithms import PRIMARY
+
+FALLOFF = PRIMARY.truth  # the live reference is the primary method's truth
 RAYS_PER_PASS = 2
 RAYS_TARGET = 64
 ERROR_RANGE = 0.25
-ERROR_LEGEND = "Alchemy − reference, ±0.25: red too dark · blue too light"
+ERROR_LEGEND = f"{PRIMARY.short} − reference, ±0.25: red too dark · blue too light"
 # Tracing threads: all cores but one, which stays with the GUI and llvmpipe.
 THREADS = max(1, (os.cpu_count() or 2) - 1)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from imgui_bundle import imgui, implot
 
 from app import PRESET_DIR
-from app.algorithms import ALGOS, REGISTRY
+from app.algorithms import ALGOS, PRIMARY, REGISTRY
 from app.analysis.errors import COMBINED, PART_COLOURS, PART_TITLES, PARTS
 from app.gui import param_ui, store
 from app.gui.decomposition import MAPS
@@ -527,7 +527,7 @@ def _decomposition(app) -> None:
     imgui.text("Methods:")
     for a in ALGOS:
         imgui.same_line()
-        imgui.begin_disabled(a == "alchemy")
+        imgui.begin_disabled(REGISTRY[a].primary)
         changed, on = imgui.checkbox(f"{REGISTRY[a].short}###decomp_{a}", a in d.algos)
         imgui.end_disabled()
         if changed:
@@ -546,7 +546,7 @@ def _decomposition(app) -> None:
         imgui.pop_text_wrap_pos()
         return
     res = d.result
-    shown = app.ui.extra.get("decomposition_algo", "alchemy")
+    shown = app.ui.extra.get("decomposition_algo", PRIMARY.name)
     if shown not in res.methods:
         shown = next(iter(res.methods))
     if len(res.methods) > 1:

@@ -46,7 +46,7 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
-from app.algorithms import ALGOS, REGISTRY
+from app.algorithms import ALGOS, PRIMARY, REGISTRY
 from app.camera import Camera
 from app.gl.programs import ProgramCache, ShaderCompileError
 from app.gl.shader_source import ShaderSourceError
@@ -64,9 +64,10 @@ MIN_PREVIEW_PX = 270  # the preview's shorter side never goes below this (480×2
 RENDER_ERRORS = (ShaderCompileError, ShaderSourceError, ParamError, ValueError, moderngl.Error)
 
 # --- the views ---------------------------------------------------------------------------
-# A view is one composite of one algorithm's last frame. Alchemy AO has the composite pass's
-# views; the other algorithms of app.pipeline.ALGOS (VO, HBAO) add their raw, filtered and lit
-# AO. The live ray-traced reference and its error map (app.gui.live_reference) are views of
+# A view is one composite of one algorithm's last frame. The primary method (Alchemy AO) has the
+# composite pass's views; every other method of the registry adds its raw, filtered and lit AO
+# (and its "lod" band map where its entry has ``lod_view``). The live ray-traced reference and
+# its error map (app.gui.live_reference) are views of
 # the pseudo-algorithm "reference": the studio uploads their images, the renderer never
 # composites them. Every view's texture is in GL row order (row 0 = bottom).
 OTHER_ALGO_VIEWS = ("raw", "filtered", "lit")
@@ -80,22 +81,22 @@ AO_FREE_STAGES = ("gbuffer", "composite")
 
 @dataclass(frozen=True)
 class ViewSpec:
-    key: str  # "lit" (Alchemy) or "vo.lit"
+    key: str  # "lit" (the primary method) or "<algo>.lit"
     title: str
     algo: str  # one of app.pipeline.ALGOS
     view: str  # one of app.passes.composite.VIEWS
 
 
 def _view_specs() -> dict[str, ViewSpec]:
-    out = {v: ViewSpec(v, t, "alchemy", v) for v, t in VIEW_TITLES.items()}
+    out = {v: ViewSpec(v, t, PRIMARY.name, v) for v, t in VIEW_TITLES.items()}
     for a in ALGOS:
-        if a == "alchemy":
+        if a == PRIMARY.name:
             continue
         name = REGISTRY[a].short
-        for v in OTHER_ALGO_VIEWS:
+        for v in (*OTHER_ALGO_VIEWS, *(("lod",) if REGISTRY[a].lod_view else ())):
             out[f"{a}.{v}"] = ViewSpec(f"{a}.{v}", f"{name}: {VIEW_TITLES[v]}", a, v)
     out["reference"] = ViewSpec("reference", "Reference (ray-traced)", "reference", "reference")
-    out["error"] = ViewSpec("error", "Error: Alchemy − reference", "reference", "error")
+    out["error"] = ViewSpec("error", f"Error: {PRIMARY.short} − reference", "reference", "error")
     return out
 
 
@@ -104,8 +105,8 @@ VIEWS: dict[str, str] = {k: s.title for k, s in SPECS.items()}
 
 
 def algos_for(views: Iterable[str]) -> tuple[str, ...]:
-    """The algorithms a frame must run to show these views (Alchemy always)."""
-    wanted = {"alchemy"} | {SPECS[v].algo for v in views if v in SPECS}
+    """The algorithms a frame must run to show these views (the primary method always)."""
+    wanted = {PRIMARY.name} | {SPECS[v].algo for v in views if v in SPECS}
     return tuple(a for a in ALGOS if a in wanted)
 
 
@@ -130,7 +131,7 @@ class FrameStats:
     composite_ms: float = 0.0
     total_ms: float = 0.0
     at: float = 0.0  # time.perf_counter() when it was rendered
-    algos: tuple[str, ...] = ("alchemy",)
+    algos: tuple[str, ...] = (PRIMARY.name,)
 
 
 class Renderer:
@@ -465,7 +466,9 @@ class Renderer:
             try:
                 self.warm.set_params(q)
                 self.warm.render(
-                    camera, algos=self._want[2] if self._want else ("alchemy",), reuse_gbuffer=True
+                    camera,
+                    algos=self._want[2] if self._want else (PRIMARY.name,),
+                    reuse_gbuffer=True,
                 )
                 self.ctx.finish()
             except RENDER_ERRORS:
@@ -486,7 +489,7 @@ class Renderer:
         return sum(1 for q in self._warm_queue if defines_key(q) not in self._warmed)
 
     # -- reading back --------------------------------------------------------------------
-    def read_ao(self, which: str = "filtered", algo: str = "alchemy") -> np.ndarray:
+    def read_ao(self, which: str = "filtered", algo: str = PRIMARY.name) -> np.ndarray:
         """(h, w) float32 AO of the last *full-resolution* frame (what the CLI writes)."""
         return self.full.read_ao(which, algo=algo)
 

@@ -25,6 +25,8 @@ from imgui_bundle import hello_imgui, imgui  # isort: skip  (imgui_bundle before
 import numpy as np
 from imgui_bundle.immapp import testing
 
+from app.algorithms import PRIMARY
+
 SETTLE_TIMEOUT_S = 60.0
 
 
@@ -351,7 +353,7 @@ class Script:
             snap = app.live.snapshot()
             res["decomposition_reference_rays"] = snap.rays if snap else 0
             res["decomposition_world_from_live"] = d.result.world_from_live
-            m = d.result.methods["alchemy"]
+            m = d.result.methods[PRIMARY.name]
             res["decomposition_stats"] = m.stats
             res["decomposition_sum_error"] = m.sum_error
             res["decomposition_size"] = list(m.maps["total"].shape[::-1])
@@ -360,14 +362,14 @@ class Script:
             def thumbnails():
                 """The total's map is the Error view's image, bit for bit (same key, same
                 F − W), and every thumbnail's texture holds its map."""
-                total = d.image("alchemy", "total")
+                total = d.image(PRIMARY.name, "total")
                 view = error_image(app.renderer.read_ao("filtered"), app.live.snapshot())
                 same = {}
                 for part in ("total", "screen_space", "estimator", "noise", "filter"):
-                    tex = d.texture(app.ctx, "alchemy", part)
+                    tex = d.texture(app.ctx, PRIMARY.name, part)
                     h, w = d.result.mask.shape
                     img = np.frombuffer(tex.read(), np.uint8).reshape(h, w, 3)[::-1]
-                    same[part] = bool(np.array_equal(img, d.image("alchemy", part)))
+                    same[part] = bool(np.array_equal(img, d.image(PRIMARY.name, part)))
                 return bool(np.array_equal(total, view)), same
 
             res["decomposition_total_is_error_view"], res["decomposition_textures"] = self.on_gui(

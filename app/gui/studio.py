@@ -36,6 +36,7 @@ import moderngl
 import numpy as np
 
 from app import DEFAULT_SCENE, PRESET_DIR
+from app.algorithms import PRIMARY
 from app.camera import fit_to_bounds
 from app.frontend import UsageError, resolve_camera, resolve_params
 from app.gui import decomposition, live_reference, panels, store
@@ -465,7 +466,8 @@ class Studio:
         if self.accuracy_key != key:
             self.accuracy_key, self.accuracy_points = key, {}
         t = self.renderer.full_times_ms
-        ms = t.get("alchemy.ao", 0.0) + t.get("alchemy.filter", 0.0)
+        me = PRIMARY.name  # the live reference is its truth
+        ms = t.get(f"{me}.ao", 0.0) + t.get(f"{me}.filter", 0.0)
         p = self.renderer.good_params
         pkey = p
         prev = self.accuracy_points.get(pkey)

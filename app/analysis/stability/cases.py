@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from app import params as P
-from app.algorithms import REGISTRY
+from app.algorithms import ALGOS, REGISTRY, owners
 from app.analysis.stability.checks import (
     EDGE_BOUND,
     EDGE_REF_GUARD,
@@ -50,11 +50,11 @@ from app.synthetic import flat_plane, wall_on_floor
 
 # Tolerances, stated once (measured on llvmpipe at the small targets; see the report).
 PLANE_TOL = 1e-3  # flat plane at z32f / d32f / d24, and at d16 with β ≥ 1e-4 and near ≥ 0.5 m
-VO_D16_TOL = 1e-2  # VO has no bias: its 16-bit flat plane (near 0.5 m) measured 2.6e-3..3.6e-3
-# VO's tangent-plane calibration reads the normal, which the G-buffer keeps octahedral in 16 bits
-# (about 3e-5 per component): at half resolution on a grazing plane that shows as up to 1.3e-3
-# (160×90, every sample scene's camera); Alchemy and HBAO still read exactly 1.
-VO_HALF_PLANE_TOL = 3e-3
+# A method's own flat-plane bounds (app/algorithms.py): at d16 (plane_tol_d16: VO has no bias
+# β) and through the half-resolution path (plane_tol_half: VO's tangent-plane calibration reads
+# the 16-bit octahedral normal, about 3e-5 per component, up to 1.3e-3 on a grazing plane).
+D16_TOLS = {a.name: a.plane_tol_d16 for a in REGISTRY.values() if a.plane_tol_d16 is not None}
+HALF_TOLS = {a.name: a.plane_tol_half for a in REGISTRY.values() if a.plane_tol_half is not None}
 GAME_NEAR = 0.5  # a game-like near plane (m) for the talk's 16-bit slide
 SLIDE_SIZE = (320, 180)
 
@@ -150,7 +150,8 @@ def _max_samples(inputs, algo, fraction=1.0):
     changes = {}
     for n in REGISTRY[algo].samples:
         v = max(int(P.BY_NAME[n].lo), int(P.BY_NAME[n].hi * fraction))
-        changes[n] = v + (v % 2 if n == "vo_samples" else 0)  # VO samples come in pairs
+        step = P.BY_NAME[n].step or 1  # VO's samples come in pairs
+        changes[n] = v + (-(v - int(P.BY_NAME[n].lo)) % step)
     return _scene(inputs, **changes)
 
 
@@ -159,9 +160,9 @@ def _half_samples(inputs, algo):
 
 
 def _min_samples(inputs, algo):
-    changes = {n: int(P.BY_NAME[n].lo) for n in REGISTRY[algo].samples}
-    if algo == "alchemy":
-        changes["max_bands"] = 1
+    # Every count the method has, and those the tuner varies with them (Alchemy's bands).
+    a = REGISTRY[algo]
+    changes = {n: int(P.BY_NAME[n].lo) for n in (*a.samples, *a.lattice)}
     return _scene(inputs, **changes)
 
 
@@ -172,9 +173,10 @@ def _defaults(inputs, algo):
 def _near_clamp(inputs, algo):
     scene, cam = inputs.synthetic("near", near_plane_scene)
     h = inputs.size[1]
-    # Alchemy: a 5 cm radius, whose unclamped r′ spans the frame near the camera; HBAO and
-    # VO ignore samples farther than R in the world, so they get R = 1 m (the wall in reach).
-    r = 0.05 if algo == "alchemy" else 1.0
+    # The registry's near_plane_r: Alchemy a 5 cm radius, whose unclamped r′ spans the frame
+    # near the camera; HBAO and VO ignore samples farther than R in the world, so they get
+    # R = 1 m (the wall in reach).
+    r = REGISTRY[algo].near_plane_r
     changes = {"sigma": 1.0, "epsilon": 1e-8}
     knob = REGISTRY[algo].max_radius_px
     if knob is not None:
@@ -291,7 +293,8 @@ def _large_check(mean_tol: float):
 # path reproduces the method at its own pixel size. At 640×360 the eleven repository scenes
 # shift by ≤ 0.007 (HBAO) and ≤ 0.012 (VO, 0.023 at 320×180); Alchemy stays within 0.008 at
 # 320×180 (0.017 with σ = r).
-HALF_RES_SIZE = {"alchemy": (320, 180), "vo": (640, 360), "hbao": (640, 360)}
+# Each method's size is its registry entry's half_res_size (None: SLIDE_SIZE).
+HALF_RES_SIZE = {a.name: a.half_res_size or SLIDE_SIZE for a in REGISTRY.values()}
 
 
 def _at_least_half_res_size(setups):
@@ -317,9 +320,25 @@ def _sweep(name, values):
     return setups
 
 
-ALCH = ("alchemy",)
-VO = ("vo",)
-HBAO = ("hbao",)
+# The cases about one method's own parameters run on the method that owns them.
+ALCH = owners("sigma", "k", "beta", "epsilon", "s", "max_bands", "r_full_px")
+VO = owners("vo_lambda", "vo_pairs")
+HBAO = owners("hbao_angle_bias", "hbao_contrast", "hbao_attenuation")
+# Their rows' group in the report: the table's group of the method's own entries.
+VO_GROUP = P.BY_NAME["vo_lambda"].group
+HBAO_GROUP = P.BY_NAME["hbao_contrast"].group
+# r′ clamps to r′_max only where a method has that clamp.
+CLAMPED = tuple(a for a in ALGOS if REGISTRY[a].max_radius_px is not None)
+UNCLAMPED = tuple(a for a in ALGOS if a not in CLAMPED)
+
+
+def _tols_text(tols) -> str:
+    return "; ".join(f"{REGISTRY[a].short} ≤ {t:g}" for a, t in tols.items())
+
+
+def _names(algos) -> str:
+    return ", ".join(REGISTRY[a].short for a in algos)
+
 
 CASES: tuple[Case, ...] = (
     # --- depth precision (the talk's bias slide) --------------------------------------------
@@ -347,10 +366,10 @@ CASES: tuple[Case, ...] = (
     Case(
         "plane d16, β = 1e-4",
         "depth",
-        f"near 0.5 m: flat plane A = 1 (|1 − A| ≤ {PLANE_TOL:g}; VO, which has no β: "
-        f"≤ {VO_D16_TOL:g}), the talk's β = 1e-4 slide",
+        f"near 0.5 m: flat plane A = 1 (|1 − A| ≤ {PLANE_TOL:g}; {_tols_text(D16_TOLS)}: no "
+        "bias β), the talk's β = 1e-4 slide",
         _one(lambda i, a: _slide(i, beta=1e-4)),
-        plane_within(PLANE_TOL, {"vo": VO_D16_TOL}),
+        plane_within(PLANE_TOL, D16_TOLS),
         thumb_view="raw_x10",
     ),
     Case(
@@ -482,15 +501,15 @@ CASES: tuple[Case, ...] = (
         "r′ clamps to r′_max everywhere: every geometry px takes all samples",
         _one(_radius_scale(1e3)),
         full_samples(),
-        ("alchemy", "hbao"),
+        CLAMPED,
     ),
     Case(
-        "radius 1e3 × scene (VO)",
+        "radius 1e3 × scene (no r′ clamp)",
         "radius",
         "finite and in [0, 1]",
         _one(_radius_scale(1e3)),
         None,
-        VO,
+        UNCLAMPED,
     ),
     # --- the estimator's engine and artist parameters (Alchemy) ------------------------------
     Case(
@@ -592,7 +611,7 @@ CASES: tuple[Case, ...] = (
     # --- VO and HBAO parameters -------------------------------------------------------------
     Case(
         "VO λ = 0.5, no pairs",
-        "vo",
+        VO_GROUP,
         "finite and in [0, 1]",
         _one(lambda i, a: _scene(i, vo_lambda=0.5, vo_pairs=False)),
         None,
@@ -600,7 +619,7 @@ CASES: tuple[Case, ...] = (
     ),
     Case(
         "HBAO θ_b = 0°, 80°",
-        "hbao",
+        HBAO_GROUP,
         "finite and in [0, 1]",
         _sweep("hbao_angle_bias", (0.0, 80.0)),
         None,
@@ -608,7 +627,7 @@ CASES: tuple[Case, ...] = (
     ),
     Case(
         "HBAO c = 0",
-        "hbao",
+        HBAO_GROUP,
         "A = 1 exactly",
         _one(lambda i, a: _scene(i, hbao_contrast=0.0)),
         all_equal(1.0),
@@ -616,7 +635,7 @@ CASES: tuple[Case, ...] = (
     ),
     Case(
         "HBAO c = 1, 10",
-        "hbao",
+        HBAO_GROUP,
         "A never rises as c grows (pixelwise, raw)",
         _sweep("hbao_contrast", (1.0, 10.0)),
         ordered(-1),
@@ -624,7 +643,7 @@ CASES: tuple[Case, ...] = (
     ),
     Case(
         "HBAO a = 0, r′_max = 1 px",
-        "hbao",
+        HBAO_GROUP,
         "finite and in [0, 1]",
         _one(lambda i, a: _scene(i, hbao_attenuation=0.0, hbao_max_radius_px=1.0)),
         None,
@@ -656,7 +675,9 @@ CASES: tuple[Case, ...] = (
         "screen edge, guard band",
         "filter",
         f"edge strip brighter than with a {EDGE_REF_GUARD} px guard by ≤ {EDGE_BOUND:g}; "
-        "less than with no guard band (Alchemy, HBAO)",
+        "less than with no guard band ("
+        + _names(a for a in ALGOS if REGISTRY[a].guard_lowers_edge_bias)
+        + ")",
         _edge_frames,
         edge_bias(),
     ),
@@ -727,16 +748,18 @@ if "ao_scale" in P.BY_NAME:  # AO at half resolution, upsampled (where the pipel
         Case(
             "plane, AO at half resolution",
             "target",
-            f"flat plane A = 1 (|1 − A| ≤ {PLANE_TOL:g}; VO ≤ {VO_HALF_PLANE_TOL:g}, its "
+            f"flat plane A = 1 (|1 − A| ≤ {PLANE_TOL:g}; {_tols_text(HALF_TOLS)}, its "
             "calibration reads the 16-bit normal) through downsample and upsample",
             _one(lambda i, a: _plane(i, ao_scale=0.5)),
-            plane_within(PLANE_TOL, {"vo": VO_HALF_PLANE_TOL}),
+            plane_within(PLANE_TOL, HALF_TOLS),
         ),
         Case(
             "scene, AO at half resolution",
             "target",
-            "at ≥ 320×180 (VO and HBAO, which need r′ to span more pixels: ≥ 640×360), keeps "
-            "the full-resolution level: |Δ mean A| ≤ 0.02",
+            "at ≥ "
+            + ", ".join(f"{w}×{h} ({REGISTRY[a].short})" for a, (w, h) in HALF_RES_SIZE.items())
+            + " (r′ must span enough pixels), keeps the full-resolution level: "
+            "|Δ mean A| ≤ 0.02",
             _at_least_half_res_size(_scene_pair({"ao_scale": 0.5})),
             _large_check(0.02),
         ),

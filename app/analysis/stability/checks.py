@@ -182,11 +182,7 @@ def full_samples():
         if na is not None:
             return na
         p = f.setup.params
-        full = {
-            "alchemy": p["s"],
-            "vo": p["vo_samples"],
-            "hbao": p["hbao_directions"] * p["hbao_steps"],
-        }[algo]
+        full = REGISTRY[algo].sample_count(p)
         spp = f.spp[f.geometry]
         share = float((spp == full).mean())
         return Outcome(share == 1.0, f"{share:.2%} of geometry px took all {full} samples", share)
@@ -256,10 +252,10 @@ def crease_mean(f: Frame) -> float:
     return float(f.filtered[m].mean()) if m.sum() >= 10 else math.nan
 
 
-# Measured over 10°..70° at 128×72, 160×90 and 320×180 (llvmpipe): Alchemy 0.06–0.14,
-# VO 0.16–0.27, HBAO 0.04–0.09. Past 70° every method brightens (0.66 at 85°): the 10 m wall
+# Each method's bound is its registry entry's tilt_bound (measured over 10°..70° at 128×72,
+# 160×90 and 320×180, llvmpipe). Past 70° every method brightens (0.66 at 85°): the 10 m wall
 # is then seen edge-on and the screen holds almost none of it.
-TILT_BOUND = {"alchemy": 0.15, "vo": 0.30, "hbao": 0.10}
+TILT_BOUND = {a.name: a.tilt_bound for a in REGISTRY.values()}
 
 
 def tilt_consistent():
@@ -328,7 +324,7 @@ def edge_bias():
             f"edge bias {bias[0]:+.4f} with g = {g} px at 720p, {bias[1]:+.4f} with none "
             f"(≤ {EDGE_BOUND:g})"
         )
-        better = algo == "vo" or bias[0] < bias[1]
+        better = not REGISTRY[algo].guard_lowers_edge_bias or bias[0] < bias[1]
         if not better and bias[1] <= EDGE_NOISE:
             better = True
             text += f"; with none it is within the {EDGE_NOISE:g} noise: nothing to remove"
