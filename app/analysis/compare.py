@@ -158,7 +158,8 @@ def run_compare(
                 "rays_per_pixel": rays,
                 "r": float(params["r"]),
                 "seconds": float(sum(r.seconds for r in refs.values())),
-                "median_stderr": float(np.median(_common(refs).stderr[mask])),
+                # None with 1 ray (no spread to estimate) or no scene pixel: JSON has no inf.
+                "median_stderr": _finite_or_none(np.median(_common(refs).stderr[mask])),
             },
             "calibration": {
                 "view": f"camera orbited {CALIBRATION_ORBIT_DEG:g}° about its target",
@@ -187,6 +188,11 @@ def run_compare(
         return doc
     finally:
         pipe.release()
+
+
+def _finite_or_none(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
 
 
 def _error_legend(shape) -> np.ndarray:
