@@ -120,11 +120,22 @@ def _existing_folder(path: Path, what: str, shown: Path) -> Path:
 
 
 def _probe(folder: Path, name: str, what: str, shown: Path, need: int) -> None:
-    """Create, fill and remove a temporary file in ``folder``: permission and room."""
+    """Create, fill and remove a temporary file in ``folder``: permission and room. A
+    read-only file system, or one that holds no files (/proc, /sys), is named as such before
+    the room is counted (its 'free' bytes say nothing)."""
     try:
-        free = shutil.disk_usage(folder).free
+        fs = os.statvfs(folder)
     except OSError:
-        free = None
+        fs = None
+    where = "" if folder == shown.parent or folder == shown else f" (in {folder})"
+    if fs is not None and fs.f_flag & os.ST_RDONLY:
+        raise OutputError(f"{what} {shown}: cannot write there{where}: read-only file system")
+    if fs is not None and fs.f_blocks == 0 and fs.f_files == 0:
+        raise OutputError(
+            f"{what} {shown}: cannot write there{where}: not a file system for files (like "
+            "/proc or /sys); choose a folder on a disk"
+        )
+    free = None if fs is None else fs.f_bavail * fs.f_frsize
     if free is not None and need > free:
         raise OutputError(
             f"{what} {shown}: not enough room in {folder} ({free:,} bytes free, about "
@@ -138,7 +149,6 @@ def _probe(folder: Path, name: str, what: str, shown: Path, need: int) -> None:
         finally:
             os.close(fd)
     except OSError as exc:
-        where = "" if folder == shown.parent or folder == shown else f" (in {folder})"
         raise OutputError(f"{what} {shown}: cannot write there{where}: {reason(exc)}") from None
     finally:
         if tmp is not None:

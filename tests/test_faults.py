@@ -1383,3 +1383,60 @@ def test_a_coordinate_beyond_float32_is_refused_by_the_parser(tmp_path):
         ", where the shaders work"
     ), last
     assert not (tmp_path / "e").exists()
+
+
+# --- issue 21, row 7: the GUI self-test's --out -------------------------------------------------
+
+
+@pytest.mark.parametrize("where", ["a file", "under a file", "read-only"])
+def test_gui_selftest_out_that_cannot_be_a_folder_is_one_line(where, under_a_file, read_only):
+    out = {
+        "a file": under_a_file,
+        "under a file": under_a_file / "results",
+        "read-only": read_only / "results",
+    }[where]
+    cmd = [sys.executable, "-m", "app.gui.selftest", "--out", str(out), "--null-platform"]
+    cmd, fn = unprivileged(cmd) if where == "read-only" else (cmd, None)
+    res = subprocess.run(
+        cmd, capture_output=True, text=True, cwd=ROOT, env=env(), timeout=60, preexec_fn=fn
+    )
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert lines[0].startswith(f"selftest: error: --out {out}: "), lines[0]
+    needle = {"a file": "is a file", "under a file": "is a file", "read-only": "permission denied"}
+    assert needle[where] in lines[0]
+
+
+# --- issue 21, row 8: the real reason a folder cannot take a file --------------------------------
+
+
+@pytest.fixture
+def read_only_fs(tmp_path):
+    """A tmpfs mounted read-only (EROFS, whoever writes), unmounted after."""
+    d = tmp_path / "rofs"
+    d.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("EROFS variant: mounting a read-only tmpfs needs root")
+    res = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(d)],
+        capture_output=True,
+        text=True,
+    )
+    if res.returncode != 0:
+        pytest.skip(f"EROFS variant: cannot mount a tmpfs here ({res.stderr.strip()})")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+
+
+@pytest.mark.parametrize("where", ["read-only file system", "/proc"])
+def test_out_on_a_read_only_or_pseudo_file_system_names_it(where, request, capsys):
+    folder = request.getfixturevalue("read_only_fs") if where != "/proc" else Path("/proc")
+    out = folder / "x.npy"
+    code, _, err = run(["render", *TINY, "--out", out], capsys)
+    assert code == 2
+    line = one_error_line(err, f"--out {out}: cannot write there: ")
+    assert "bytes free" not in line and "room" not in line
+    assert ("read-only file system" if where != "/proc" else "like /proc or /sys") in line

@@ -593,7 +593,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--null-platform", action="store_true", help="GLFW null platform + EGL")
     ap.add_argument("scene", nargs="?")
     a = ap.parse_args(argv)
-    a.out.mkdir(parents=True, exist_ok=True)
+    from app.fileio import OutputError, check_folder, reason
+
+    try:  # one line and status 2, as every command: a file or a read-only folder at --out
+        check_folder(a.out, "--out")
+        a.out.mkdir(parents=True, exist_ok=True)
+    except OutputError as exc:
+        print(f"selftest: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"selftest: error: --out {a.out}: {reason(exc)}", file=sys.stderr)
+        return 2
     if a.null_platform:
         from app.gui.platform import use_null_platform
 
