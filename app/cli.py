@@ -9,6 +9,7 @@ aostudio gui | compare | bench | sweep | tune | stability | preset | params   (s
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
 import sys
@@ -273,6 +274,42 @@ def _dispatch(argv: list[str]) -> int:
         return 2
 
 
+class _Stdout:
+    """sys.stdout for the length of a command: a write or flush that fails (a full disk, a
+    closed pipe) names standard output, and a stdout closed from the start (``>&-``), where
+    Python drops every print silently and exits 0, fails the first print: status 2 and one
+    line, as coreutils' "write error"."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def _failed(self, exc: OSError) -> OSError:
+        why = exc.strerror or str(exc)
+        return OSError(exc.errno, f"{why}; the output was lost", "standard output")
+
+    def write(self, text: str) -> int:
+        if self.inner is None:
+            raise self._failed(OSError(errno.EBADF, "closed (>&-)"))
+        try:
+            return self.inner.write(text)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def flush(self) -> None:
+        if self.inner is None:
+            return
+        try:
+            self.inner.flush()
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def isatty(self) -> bool:
+        return self.inner is not None and self.inner.isatty()
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line. Ctrl-C ends any command with status 130 and SIGTERM with 143, one
     line each and no traceback; outputs are written atomically, so they are as they were."""
@@ -281,11 +318,20 @@ def main(argv: list[str] | None = None) -> int:
     from app.interrupts import Terminated, handlers
 
     argv = sys.argv[1:] if argv is None else argv
+    code = 0
     shown = warnings.showwarning
     warnings.showwarning = _show_warning
+    stdout = sys.stdout
+    sys.stdout = _Stdout(stdout)
     try:
         with handlers():
-            return _dispatch(argv)
+            code = _dispatch(argv)
+            try:
+                sys.stdout.flush()
+            except OSError as exc:
+                print(f"aostudio: error: standard output: {exc.strerror}", file=sys.stderr)
+                code = 2
+        return code
     except KeyboardInterrupt:
         print("aostudio: interrupted", file=sys.stderr)
         return 130
@@ -294,6 +340,15 @@ def main(argv: list[str] | None = None) -> int:
         return 143
     finally:
         warnings.showwarning = shown
+        sys.stdout = stdout
+        if stdout is not None and code == 2:
+            try:
+                stdout.flush()
+            except (OSError, ValueError):  # what is left goes nowhere, not into an exit error
+                try:
+                    os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())
+                except (OSError, ValueError):
+                    pass
         fileio = sys.modules.get("app.fileio")
         if fileio is not None:  # a results folder the command left unfinished: the old run stays
             fileio.abandon_all()

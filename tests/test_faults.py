@@ -1440,3 +1440,31 @@ def test_out_on_a_read_only_or_pseudo_file_system_names_it(where, request, capsy
     line = one_error_line(err, f"--out {out}: cannot write there: ")
     assert "bytes free" not in line and "room" not in line
     assert ("read-only file system" if where != "/proc" else "like /proc or /sys") in line
+
+
+# --- issue 21, row 9: output that cannot reach stdout -------------------------------------------
+
+
+@pytest.mark.parametrize("stdout", ["closed", "/dev/full"])
+def test_bench_json_to_a_closed_or_full_stdout_fails_in_one_line(gl, stdout, tmp_path):
+    argv = command(["bench", *TINY, "--repeat", "1", "--json"])
+    if stdout == "closed":
+        res = subprocess.run(
+            argv,
+            stdout=None,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+            env=env(tmp_path),
+            timeout=120,
+            preexec_fn=lambda: os.close(1),
+        )
+        why = "standard output: closed (>&-); the output was lost"
+    else:
+        with open("/dev/full", "w") as full:
+            res = subprocess.run(
+                argv, stdout=full, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env(tmp_path)
+            )
+        why = "standard output: No space left on device; the output was lost"
+    assert res.returncode == 2, res.stderr
+    one_error_line(res.stderr.replace("r = ", "notice: r = "), why)  # after the r = … line
