@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import struct
@@ -1468,3 +1469,36 @@ def test_bench_json_to_a_closed_or_full_stdout_fails_in_one_line(gl, stdout, tmp
         why = "standard output: No space left on device; the output was lost"
     assert res.returncode == 2, res.stderr
     one_error_line(res.stderr.replace("r = ", "notice: r = "), why)  # after the r = … line
+
+
+# --- issue 21, row 14: errors --rays is bounded, and a long trace says how long -----------------
+
+
+def test_errors_rays_past_the_bound_is_refused_before_any_work(tmp_path, capsys):
+    from app.analysis import MAX_RAYS
+
+    code, stdout, err = run(
+        ["errors", *TINY, "--rays", "99999999", "--out", tmp_path / "e"], capsys
+    )
+    assert code == 2
+    one_error_line(err, f"--rays 99999999: must be in [1, {MAX_RAYS}] rays per pixel")
+    assert "r = " not in stdout and not (tmp_path / "e").exists()
+
+
+def test_a_long_trace_without_a_bar_says_how_long_it_will_take(gl, tmp_path, capsys, monkeypatch):
+    """Off a terminal there is no bar: the first pass's rate gives one line with the time
+    left (here every trace counts as long)."""
+    from app.analysis import reference
+
+    monkeypatch.setattr(reference, "ESTIMATE_AFTER_S", -1.0)
+    monkeypatch.setenv("AOSTUDIO_CACHE", str(tmp_path / "cache"))
+    argv = ["errors", *TINY, "--algo", "alchemy", "--rays", "64", "--out", tmp_path / "e"]
+    code, _, err = run(argv, capsys)
+    assert code == 0, err
+    told = [ln for ln in err.splitlines() if "to go (" in ln]
+    assert told and all("of 64 rays/pixel done; Ctrl-C stops it)" in ln for ln in told), err
+    assert re.fullmatch(
+        r"(reference|screen truth) \w+ 32x18 64 rays.*: about \d+ s to go \(16 of 64 rays/pixel "
+        r"done; Ctrl-C stops it\)",
+        told[0],
+    ), told

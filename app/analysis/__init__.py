@@ -17,3 +17,8 @@ ROUNDS = 9
 # Frames of rotated patterns averaged into a method's converged estimate (app/analysis/
 # errors.py's module doc); here for the same reason as ROUNDS.
 ROTATIONS = 16
+
+# Rays per pixel a command may ask of a truth (errors' --rays): the standard error is below
+# 0.002 there (σ ≤ 0.5 per ray), nothing is left to learn, and the cap stops a typo running
+# for days. Here for the same reason as ROUNDS.
+MAX_RAYS = 1 << 16

@@ -673,10 +673,24 @@ def load_cached(path: Path, ref, rays: int, what: str) -> float | None:
         return None
 
 
+# A trace expected to take longer than this says so once when no progress bar is shown.
+ESTIMATE_AFTER_S = 20.0
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def trace_to(ref, rays: int, pass_rays: int, desc: str, progress, each_pass=None) -> None:
     """Step an accumulator (Reference, or the depth-buffer truth's) to ``rays`` rays per pixel
-    in passes of ``pass_rays``, with a progress bar (``progress``: None = only on a terminal)
-    and ``each_pass(rays_done, rays)`` after each pass (the GUI's progress and cancel)."""
+    in passes of ``pass_rays``, with a progress bar (``progress``: None = only on a terminal;
+    it shows the rate and the time left) and ``each_pass(rays_done, rays)`` after each pass
+    (the GUI's progress and cancel). Without a bar, a trace that the first pass says will
+    take longer than :data:`ESTIMATE_AFTER_S` says how long, once, on stderr."""
     bar = tqdm(
         total=max(1, ref.pixels * int(rays)),
         desc=desc,
@@ -687,9 +701,21 @@ def trace_to(ref, rays: int, pass_rays: int, desc: str, progress, each_pass=None
         dynamic_ncols=True,
     )
     pass_rays = max(1, int(pass_rays))
+    told = not bar.disable
     try:
         while ref.rays_done < rays:
+            t0, before = time.perf_counter(), ref.rays_done
             ref.step(min(pass_rays, rays - ref.rays_done), progress=bar.update)
+            if not told and ref.rays_done > before:
+                told = True
+                per_ray = (time.perf_counter() - t0) / (ref.rays_done - before)
+                left = per_ray * (int(rays) - ref.rays_done)
+                if left > ESTIMATE_AFTER_S:
+                    print(
+                        f"{desc}: about {_duration(left)} to go "
+                        f"({ref.rays_done} of {int(rays)} rays/pixel done; Ctrl-C stops it)",
+                        file=sys.stderr,
+                    )
             if each_pass is not None:
                 each_pass(ref.rays_done, int(rays))
     finally:

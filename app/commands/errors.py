@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from app.analysis import ROTATIONS  # light: the package's __init__ only
+from app.analysis import MAX_RAYS, ROTATIONS  # light: the package's __init__ only
 
 # What errors writes into its folder (how earlier results are recognised).
 OUTPUTS = ("errors.json", "errors.png")
@@ -50,7 +50,7 @@ def register(sub) -> None:
         type=int,
         default=DEFAULT_RAYS,
         metavar="N",
-        help=f"rays per pixel of both truths (default {DEFAULT_RAYS})",
+        help=f"rays per pixel of both truths (default {DEFAULT_RAYS}, at most {MAX_RAYS})",
     )
     p.add_argument(
         "--thickness",
@@ -85,8 +85,11 @@ def run(args) -> int:
     from app.fileio import ResultsFolder, atomic_write_text
 
     algos = parse_algos(args.algo)
-    if args.rays < 1:
-        raise UsageError(f"--rays {args.rays}: must be >= 1")
+    if not 1 <= args.rays <= MAX_RAYS:
+        raise UsageError(
+            f"--rays {args.rays}: must be in [1, {MAX_RAYS}] rays per pixel (past {MAX_RAYS} the "
+            "standard error is below 0.002)"
+        )
     if args.rotations < 2:
         raise UsageError(f"--rotations {args.rotations}: must be >= 2")
     if args.thickness is not None and not (math.isfinite(args.thickness) and args.thickness > 0):
