@@ -721,6 +721,15 @@ class ResultsFolder:
         check_folder(self.folder, self.what)
         if self.target.parent == self.target:
             raise OutputError(f"{self.what} {self.folder}: give a folder below the root")
+        try:
+            inside = Path.cwd().resolve().is_relative_to(self.target.resolve())
+        except OSError:
+            inside = False
+        if inside:  # the swap would leave this shell in a folder that no longer exists
+            raise OutputError(
+                f"{self.what} {self.folder}: is the current folder (or holds it), and a new run "
+                "replaces the folder whole; run from outside it, or give a folder below it"
+            )
         if self.target.is_dir():
             try:
                 mount = os.stat(self.target).st_dev != os.stat(self.target.parent).st_dev

@@ -1502,3 +1502,51 @@ def test_a_long_trace_without_a_bar_says_how_long_it_will_take(gl, tmp_path, cap
         r"done; Ctrl-C stops it\)",
         told[0],
     ), told
+
+
+# --- issue 21, row 1 for the other results folders: errors and stability ------------------------
+
+OTHER_FOLDERS = {
+    # command line, its last file, a change that makes the new run differ
+    "errors": (["errors", *TINY, "--algo", "alchemy", "--rays", "2"], "errors.json", "k=2"),
+    "stability": (
+        ["stability", *TINY, "--large", "none", "--algos", "alchemy", "--only", "plane d16"],
+        "results.json",
+        "k=2",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(OTHER_FOLDERS))
+@pytest.mark.parametrize("at", ["last", fileio.MANIFEST])
+def test_a_signal_during_the_last_writes_of_errors_and_stability_keeps_the_old_run(
+    gl, tmp_path, name, at
+):
+    argv, last, change = OTHER_FOLDERS[name]
+    folder = tmp_path / name
+    res = sub([*argv, "--out", folder], tmp_path)
+    assert res.returncode in (0, 1), res.stderr
+    users_files(folder)
+    before = snapshot(folder)
+    proc = paused(
+        [*argv, "--set", change, "--force", "--out", folder], last if at == "last" else at, tmp_path
+    )
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.2)
+    code, err = go_on(proc)
+    assert code == 143 and err.endswith("aostudio: terminated\n"), err
+    assert snapshot(folder) == before and beside(folder) == []
+    res = sub([*argv, "--set", change, "--force", "--out", folder], tmp_path)  # and then whole
+    assert res.returncode in (0, 1), res.stderr
+    manifest = json.loads((folder / fileio.MANIFEST).read_text())
+    assert set(snapshot(folder)) == {*manifest["files"], fileio.MANIFEST, "notes.txt", "mine/a.txt"}
+
+
+def test_out_at_the_current_folder_is_refused(tmp_path, capsys, monkeypatch):
+    """The swap would leave the shell in a folder that no longer exists."""
+    (tmp_path / "cmp").mkdir()
+    monkeypatch.chdir(tmp_path / "cmp")
+    code, _, err = run([*COMPARE, "--out", ".", "--force"], capsys)
+    assert code == 2
+    one_error_line(err, "--out .: is the current folder (or holds it)")
+    assert beside(tmp_path / "cmp") == [] and list((tmp_path / "cmp").iterdir()) == []
