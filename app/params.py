@@ -38,6 +38,10 @@ MAX_BANDS = 8
 MAX_VO_SAMPLES = 64
 MAX_HBAO_DIRECTIONS = 32
 MAX_HBAO_STEPS = 32
+# The noise patterns over time (the ``noise`` entry) and the default turn per frame: the golden
+# angle 360°·(2 − φ), which keeps any run of consecutive frames' turns evenly spread.
+NOISE_PATTERNS = ("fixed", "rotated")
+GOLDEN_ANGLE_DEG = 360.0 * (2.0 - (1.0 + math.sqrt(5.0)) / 2.0)
 # AO resolution scales the pipeline offers (app/passes/upsample.py).
 AO_SCALES = (1.0, 0.5)
 
@@ -303,6 +307,37 @@ TABLE: tuple[Param, ...] = (
         type=bool,
         group="engine",
         doc="Multiply each sample by H(r − ‖v‖), the earlier form of the estimator.",
+        section="ao",
+    ),
+    Param(
+        name="noise",
+        symbol="φ(t)",
+        label="Noise pattern",
+        unit="",
+        default="fixed",
+        type=str,
+        choices=NOISE_PATTERNS,
+        group="engine",
+        stage="noise",
+        doc="The per-pixel rotation of every method's sample pattern over time: fixed = the "
+        "talk's per-pixel hash, the same every frame (fixed to the screen); rotated = the hash "
+        "turned by noise_step more every frame, for an engine whose temporal resolve averages "
+        "frames (without one it flickers: aostudio motion).",
+        section="ao",
+    ),
+    Param(
+        name="noise_step",
+        symbol="Δφ",
+        label="Noise rotation per frame",
+        unit="°/frame",
+        default=GOLDEN_ANGLE_DEG,
+        lo=0.0,
+        hi=360.0,
+        group="engine",
+        stage="noise",
+        doc="With noise = rotated: how far the pattern turns each frame (frame f adds f·Δφ to "
+        "every pixel's rotation). The golden angle 137.5° visits the turns evenly over any run "
+        "of frames; ignored when noise = fixed.",
         section="ao",
     ),
     Param(

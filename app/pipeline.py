@@ -202,6 +202,7 @@ class Pipeline:
         gpu_timer=None,
         reuse_gbuffer: bool = False,
         rotation: float = 0.0,
+        frame: int = 0,
     ) -> FrameInfo:
         """Run the G-buffer once, then each algorithm's AO and filter (``algos``: names from
         :data:`ALGOS`) for ``camera``; the targets then hold this frame.
@@ -212,7 +213,11 @@ class Pipeline:
 
         ``rotation``: φ₀ (rad), added to every pixel's rotation of the AO patterns in this
         frame (Alchemy's spiral, VO's disk, HBAO's directions); 0 is the shipped frame. A
-        converged estimate averages frames over several (app/analysis/errors.py)."""
+        converged estimate averages frames over several (app/analysis/errors.py).
+
+        ``frame``: the frame's index along a camera path (app/analysis/motion.py); with the
+        parameter ``noise = rotated`` the patterns turn by ``noise_step`` per frame, and with
+        ``noise = fixed`` (the default) it changes nothing."""
         algos = self._activate(algos)
         view, proj, scale = self.matrices(camera)
         times: dict[str, float] = {}
@@ -257,6 +262,7 @@ class Pipeline:
         for a in algos:
             ao, filt = self.ao_passes[a], self.filters[a]
             ao.rotation = float(rotation)
+            ao.frame = int(frame)
             step(
                 f"{a}.ao",
                 lambda ao=ao: ao.run(z, normal, p, ao_proj_scale, info, ao_px),

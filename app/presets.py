@@ -85,7 +85,7 @@ ALGORITHM = {
 # first entry, fields in table order. Every entry of the stages that make the Alchemy AO image
 # (ENGINE_STAGES) has a section; the rest of the table (section None: the view's albedo, the VO
 # and HBAO comparison methods) is tool state, kept in workspaces, never in the engine's file.
-ENGINE_STAGES = ("gbuffer", "alchemy", "bilateral", "upsample")
+ENGINE_STAGES = ("gbuffer", "alchemy", "noise", "bilateral", "upsample")
 
 
 def _layout() -> dict[str, tuple[str, ...]]:

@@ -10,6 +10,7 @@
 #include "lib/frame.glsl"
 #include "lib/normal.glsl"
 #include "lib/hbao_core.glsl"
+#include "lib/noise.glsl"
 
 // HBAO_DIRECTIONS: N_d screen directions; HBAO_STEPS: N_s steps per direction at most.
 #ifndef HBAO_DIRECTIONS
@@ -68,7 +69,8 @@ void main() {
 #endif
     vec2 size = vec2(u_size_px);
     vec2 noise = hbao_noise(px);  // (rotation, jitter)
-    float alpha = noise.x * HBAO_TWO_PI / float(HBAO_DIRECTIONS) + u_rotation;
+    // The pattern turns with the frame like the others' (lib/noise.glsl); the jitter stays.
+    float alpha = noise.x * HBAO_TWO_PI / float(HBAO_DIRECTIONS) + u_rotation + frame_rotation();
     int taken = 0;
     for (int i = 0; i < HBAO_DIRECTIONS; ++i) {
         float theta = HBAO_TWO_PI * float(i) / float(HBAO_DIRECTIONS) + alpha;

@@ -33,9 +33,13 @@ Falloffs that share a weighting are accumulated from the same rays (``ao`` with 
 Sampling. Ray j (0, 1, 2 … across passes) at a pixel uses the R2 low-discrepancy point
 frac(s + (j+1)·(1/φ₂, 1/φ₂²)), φ₂ the plastic number, with a per-pixel Cranley–Patterson shift
 s drawn from ``numpy.random.default_rng(seed)`` over the whole (h, w) grid: reproducible, and
-the same N rays whatever the pass split. Directions: Malley's method (cosine) or
-cos θ = u₁ (uniform) in an orthonormal basis from n̂ (Duff et al. 2017). Origin P + ε·n̂ with
-ε = 10⁻⁴ × the scene diagonal by default, tfar = r: a flat plane gives exactly A = 1.
+the same N rays whatever the pass split. With ``seeding="position"`` the shift comes instead
+from a hash of the world-space cube of side ``cell`` that the pixel's surface point lies in
+(:func:`position_shifts`), so a point keeps its rays while the camera moves (the motion
+command's truth); the cache key then holds the seeding and the cell. Directions: Malley's
+method (cosine) or cos θ = u₁ (uniform) in an orthonormal basis from n̂ (Duff et al. 2017).
+Origin P + ε·n̂ with ε = 10⁻⁴ × the scene diagonal by default, tfar = r: a flat plane gives
+exactly A = 1.
 
 Normals. ``normals="gbuffer"`` takes n̂ from the G-buffer: with the pipeline's
 ``normals = "face"`` (the default) that is the geometric normal, on the camera's side. With
@@ -79,6 +83,7 @@ from tqdm import tqdm
 __all__ = [
     "FALLOFFS",
     "SAMPLER_VERSION",
+    "SEEDINGS",
     "Falloff",
     "Reference",
     "ReferenceResult",
@@ -324,6 +329,36 @@ def _directions(u1: np.ndarray, c: np.ndarray, s: np.ndarray, T, B, N, weighting
     return np.matmul(local, np.stack([T, B, N], axis=1))  # (m, k, 3) @ (m, 3, 3)
 
 
+# The two ways a pixel's rays are seeded: by its pixel (a fixed random grid over the image,
+# the default) or by the surface point it shows (a hash of the world-space cell it lies in),
+# so that a point keeps its rays from frame to frame while the camera moves (app/analysis/
+# motion.py: the truth's own flicker is then its noise along the path, not a new draw).
+SEEDINGS = ("pixel", "position")
+
+
+def _mix64(x: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser on uint64 (wrapping arithmetic): a well-mixed 64-bit hash."""
+    x = x ^ (x >> np.uint64(30))
+    x = x * np.uint64(0xBF58476D1CE4E5B9)
+    x = x ^ (x >> np.uint64(27))
+    x = x * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+def position_shifts(P: np.ndarray, cell: float, seed: int = 0) -> np.ndarray:
+    """(m, 2) float64 in [0, 1): the Cranley–Patterson shift and the azimuth turn of the rays
+    at world points ``P`` (m, 3), from a hash of the ``cell``-sized cube each lies in. Points in
+    one cube share their rays; a point seen again from another camera gets the same ones."""
+    k = np.floor(np.asarray(P, np.float64) / float(cell)).astype(np.int64).view(np.uint64)
+    with np.errstate(over="ignore"):
+        h = _mix64(np.uint64(seed) + np.uint64(0x9E3779B97F4A7C15))
+        for i in range(3):
+            h = _mix64(h ^ (k[:, i] + np.uint64(0x9E3779B97F4A7C15) * np.uint64(i + 1)))
+        a = _mix64(h ^ np.uint64(1))
+    # The top 53 bits of each word as a double in [0, 1).
+    return np.stack([(h >> np.uint64(11)), (a >> np.uint64(11))], 1) * (2.0**-53)
+
+
 # --------------------------------------------------------------------------------------------
 # Progressive accumulation
 # --------------------------------------------------------------------------------------------
@@ -356,6 +391,8 @@ class Reference:
         normals: str = "gbuffer",
         threads: int = 2,
         tracer: Tracer | None = None,
+        seeding: str = "pixel",
+        cell: float | None = None,
     ):
         position = np.asarray(position)
         normal = np.asarray(normal)
@@ -368,6 +405,12 @@ class Reference:
             raise ValueError(f"reference: r = {r}: must be a finite radius > 0 (m)")
         if normals not in ("gbuffer", "hit"):
             raise ValueError(f"reference: normals = {normals!r}: must be 'gbuffer' or 'hit'")
+        if seeding not in SEEDINGS:
+            raise ValueError(f"reference: seeding = {seeding!r}: must be one of {SEEDINGS}")
+        if seeding == "position" and not (cell is not None and math.isfinite(cell) and cell > 0):
+            raise ValueError(f"reference: cell = {cell}: position seeding needs a cell > 0 (m)")
+        self.seeding = seeding
+        self.cell = float(cell) if seeding == "position" else None
         self.family = _family(falloff)
         self.falloff = falloff
         self.weighting = FALLOFFS[falloff].weighting
@@ -397,7 +440,10 @@ class Reference:
         self._T = T.astype(np.float32)
         self._B = B.astype(np.float32)
         self._N = N.astype(np.float32)
-        shift = np.random.default_rng(self.seed).random((h, w, 2))[self.mask]
+        if seeding == "position":
+            shift = position_shifts(P, self.cell, self.seed)
+        else:
+            shift = np.random.default_rng(self.seed).random((h, w, 2))[self.mask]
         self._s1 = shift[:, 0].astype(np.float32)
         phi = 2.0 * math.pi * shift[:, 1]
         self._cs = np.cos(phi).astype(np.float32)
@@ -606,6 +652,8 @@ def key_fields(scene, view, proj, ref: Reference, rays: int) -> dict:
         "seed": ref.seed,
         "epsilon": repr(ref.epsilon),
         "normals": ref.normals,
+        # Only where it is not the per-pixel default, so the earlier entries stay valid.
+        **({"seeding": ref.seeding, "cell": repr(ref.cell)} if ref.seeding != "pixel" else {}),
     }
 
 
@@ -686,6 +734,8 @@ def compute(
     cache: bool = True,
     progress: bool | None = None,
     each_pass: Callable[[int, int], None] | None = None,
+    seeding: str = "pixel",
+    cell: float | None = None,
 ) -> ReferenceResult:
     """The reference at ``rays`` rays per pixel (see :class:`Reference` for the arguments),
     loaded from the cache when it is there, else traced in passes of ``pass_rays`` with a
@@ -709,6 +759,8 @@ def compute(
             normals=normals,
             threads=threads,
             tracer=tracer,
+            seeding=seeding,
+            cell=cell,
         )
 
     ref = make()

@@ -3,6 +3,8 @@ clamped)."""
 
 from __future__ import annotations
 
+import math
+
 import moderngl
 import numpy as np
 
@@ -39,6 +41,13 @@ def read_float(tex: moderngl.Texture) -> np.ndarray:
     return data.reshape(h, w, tex.components)
 
 
+def noise_uniforms(params, frame: int) -> dict:
+    """u_frame and u_noise_step (rad per frame) of shaders/lib/noise.glsl: the pattern turns
+    by ``noise_step`` degrees a frame when ``noise = rotated``, else stays fixed (step 0)."""
+    step = math.radians(params["noise_step"]) if params["noise"] == "rotated" else 0.0
+    return {"u_frame": max(0, int(frame)), "u_noise_step": float(step)}
+
+
 class FullscreenPass:
     """Draws one triangle over the viewport from an empty vertex array."""
 
@@ -70,6 +79,7 @@ class AOPass:
     ``floor_spp``) so the real outputs stay as they are."""
 
     fragment = ""
+    frame = 0  # the frame's index along a camera path (Pipeline.render's ``frame``)
 
     def __init__(self, ctx: moderngl.Context, programs):
         self.ctx = ctx
@@ -132,6 +142,10 @@ class AOPass:
         normal.use(1)
         values = self.uniforms(params, proj_scale, proj_info, px_scale)
         values["u_ray"] = pixel_ray(proj_info, self.size)
+        # The pattern's turn over time (shaders/lib/noise.glsl), for a pass whose shader has it.
+        values.update(
+            {k: v for k, v in noise_uniforms(params, self.frame).items() if k in prog.declared}
+        )
         prog.set({"t_z": 0, "t_normal": 1, **values})
         (self.floor_targets()[2] if fetch_only else self.fbo).use()
         self.quad.draw(prog.program)
