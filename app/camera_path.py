@@ -143,7 +143,9 @@ def at(spec: PathSpec, start: Camera, t: float) -> Camera:
         eye = eye + (target - eye) / d * (amount * t)
     else:
         raise PathError(f"path kind {spec.kind!r}: a file's cameras are not procedural")
-    return replace(start, position=tuple(float(x) for x in eye), target=tuple(float(x) for x in target))
+    return replace(
+        start, position=tuple(float(x) for x in eye), target=tuple(float(x) for x in target)
+    )
 
 
 def load_cameras(path: Path, start: Camera) -> list[Camera]:
@@ -159,7 +161,7 @@ def load_cameras(path: Path, start: Camera) -> list[Camera]:
     items = doc.get("cameras") if isinstance(doc, dict) else doc
     if not isinstance(items, list) or not items:
         raise PathError(
-            f"--path {path}: expected a list of cameras under \"cameras\", e.g. "
+            f'--path {path}: expected a list of cameras under "cameras", e.g. '
             '{"cameras": [{"look_from": [3, 2, 5], "look_at": [0, 0, 0], "fov": 45}]}'
         )
     if len(items) > MAX_FRAMES:
@@ -182,7 +184,9 @@ def load_cameras(path: Path, start: Camera) -> list[Camera]:
         fov = item.get("fov", start.fov_y)
         if isinstance(fov, bool) or not isinstance(fov, int | float) or not 0.01 <= fov <= 179:
             raise PathError(f"{where}.fov: {fov!r}: must be in [0.01, 179] degrees (vertical)")
-        out.append(replace(start, position=vec["look_from"], target=vec["look_at"], fov_y=float(fov)))
+        out.append(
+            replace(start, position=vec["look_from"], target=vec["look_at"], fov_y=float(fov))
+        )
     return out
 
 

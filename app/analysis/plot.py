@@ -239,3 +239,99 @@ def plot_pareto(
         d.text((lx + 34, cy - 8), text, fill=text_c, font=f_small)
     # Atomic (app/fileio.py): a full disk or Ctrl-C leaves the previous plot intact.
     return atomic_write(path, lambda tmp: img.save(tmp, format="PNG", optimize=True))
+
+
+def plot_curves(
+    series: Sequence[tuple[str, tuple[int, int, int], Sequence[float], bool]],
+    *,
+    title: str = "",
+    xlabel: str = "",
+    ylabel: str = "",
+    x0_value: int = 0,
+    size: tuple[int, int] = (640, 300),
+):
+    """Lines over a frame index: ``series`` = (label, colour, values, dashed) each, value k at
+    x = ``x0_value`` + k (NaN: a gap); axes with ticks and a legend. (h, w, 3) uint8."""
+    import numpy as np
+    from PIL import Image, ImageDraw
+
+    from app.views import _font
+
+    W, H = size
+    img = Image.new("RGB", size, (255, 255, 255))
+    d = ImageDraw.Draw(img)
+    f_small, f_label = _font(12), _font(14)
+    x0, x1, y0, y1 = 64, W - 16, 36, H - 44
+    n = max([len(v) for _, _, v, _ in series] + [1])
+    vals = [float(v) for _, _, vs, _ in series for v in vs if math.isfinite(float(v))]
+    yt = nice_ticks(0.0, max(vals + [1e-6]) * 1.08, 6)
+    xt = nice_ticks(x0_value, x0_value + max(n - 1, 1), min(8, max(2, n)))
+    xt = [t for t in xt if float(t).is_integer()] or [x0_value]
+    lo_x, hi_x = x0_value, x0_value + max(n - 1, 1)
+
+    def X(k):
+        return x0 + (k - lo_x) / (hi_x - lo_x) * (x1 - x0)
+
+    def Y(v):
+        return y1 - (v - yt[0]) / (yt[-1] - yt[0]) * (y1 - y0)
+
+    grid_c, text_c = (232, 232, 236), (30, 30, 30)
+    for t in yt:
+        d.line([(x0, Y(t)), (x1, Y(t))], fill=grid_c)
+        s = f"{t:g}"
+        d.text((x0 - 6 - d.textlength(s, font=f_small), Y(t) - 7), s, fill=text_c, font=f_small)
+    for t in xt:
+        if lo_x <= t <= hi_x:
+            s = f"{int(t)}"
+            d.text((X(t) - d.textlength(s, font=f_small) / 2, y1 + 4), s, fill=text_c, font=f_small)
+    d.rectangle([x0, y0, x1, y1], outline=(60, 60, 60))
+    for label, colour, values, dashed in series:
+        pts = [(X(x0_value + k), Y(float(v))) for k, v in enumerate(values)]
+        ok = [math.isfinite(float(v)) for v in values]
+        for k in range(len(pts) - 1):
+            if not (ok[k] and ok[k + 1]):
+                continue
+            if not dashed:
+                d.line([pts[k], pts[k + 1]], fill=colour, width=2)
+                continue
+            (ax, ay), (bx, by) = pts[k], pts[k + 1]
+            length = math.hypot(bx - ax, by - ay)
+            for j in range(0, int(length), 10):  # 6 px dashes, 4 px gaps
+                a, b = j / length, min(j + 6, length) / length
+                d.line(
+                    [
+                        (ax + a * (bx - ax), ay + a * (by - ay)),
+                        (ax + b * (bx - ax), ay + b * (by - ay)),
+                    ],
+                    fill=colour,
+                    width=2,
+                )
+        for k, p in enumerate(pts):
+            if ok[k]:
+                d.ellipse([p[0] - 3, p[1] - 3, p[0] + 3, p[1] + 3], fill=colour)
+    d.text((x0, 10), title, fill=text_c, font=f_label)
+    d.text(
+        ((x0 + x1 - d.textlength(xlabel, font=f_small)) / 2, H - 20),
+        xlabel,
+        fill=text_c,
+        font=f_small,
+    )
+    if ylabel:
+        tw = int(d.textlength(ylabel, font=f_small)) + 4
+        lab = Image.new("RGB", (tw, 16), (255, 255, 255))
+        ImageDraw.Draw(lab).text((2, 1), ylabel, fill=text_c, font=f_small)
+        img.paste(lab.rotate(90, expand=True), (4, int((y0 + y1) / 2 - tw / 2)))
+    lw = max([int(d.textlength(s, font=f_small)) for s, _, _, _ in series] + [0]) + 36
+    lx, ly = x1 - lw - 6, y0 + 6
+    d.rectangle(
+        [lx, ly, lx + lw, ly + 6 + 18 * len(series)], fill=(255, 255, 255), outline=(200, 200, 200)
+    )
+    for k, (label, colour, _, dashed) in enumerate(series):
+        cy = ly + 12 + 18 * k
+        if dashed:
+            d.line([(lx + 6, cy), (lx + 12, cy)], fill=colour, width=2)
+            d.line([(lx + 18, cy), (lx + 24, cy)], fill=colour, width=2)
+        else:
+            d.line([(lx + 6, cy), (lx + 24, cy)], fill=colour, width=2)
+        d.text((lx + 30, cy - 7), label, fill=text_c, font=f_small)
+    return np.asarray(img)
