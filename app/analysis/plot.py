@@ -285,7 +285,7 @@ def plot_curves(
             s = f"{int(t)}"
             d.text((X(t) - d.textlength(s, font=f_small) / 2, y1 + 4), s, fill=text_c, font=f_small)
     d.rectangle([x0, y0, x1, y1], outline=(60, 60, 60))
-    for label, colour, values, dashed in series:
+    for _label, colour, values, dashed in series:
         pts = [(X(x0_value + k), Y(float(v))) for k, v in enumerate(values)]
         ok = [math.isfinite(float(v)) for v in values]
         for k in range(len(pts) - 1):
