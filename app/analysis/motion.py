@@ -154,6 +154,7 @@ class MotionRun:
         rays: int = DEFAULT_RAYS,
         keep: bool = True,
         progress: bool | None = None,
+        seeding: str = "position",
     ):
         if not cameras:
             raise ValueError("motion: the path has no camera")
@@ -166,6 +167,7 @@ class MotionRun:
         self.rays = int(rays)
         self.keep = keep
         self.progress = progress
+        self.seeding = seeding  # the truth's rays: by surface position (module doc) or pixel
         self.falloffs = tuple(dict.fromkeys(REGISTRY[a].truth for a in self.algos))
         self.frames_done = 0
         self.frames: list[Frame] = []  # kept frames (``keep``), else only the last
@@ -249,8 +251,8 @@ class MotionRun:
                     self.pipe,
                     falloff=trace,
                     rays=self.rays,
-                    seeding="position",
-                    cell=self.cell,
+                    seeding=self.seeding,
+                    cell=self.cell if self.seeding == "position" else None,
                     progress=False,
                 )
                 traced[trace] = res
@@ -350,7 +352,7 @@ class MotionRun:
                 "falloff": self.falloffs[0],
                 "by_falloff": by,
                 "rays": self.rays,
-                "seeding": "position",
+                "seeding": self.seeding,
                 "cell_m": self.cell,
                 "seconds": self.truth_seconds,
                 "frames_from_cache": self.truth_from_cache,
@@ -384,10 +386,11 @@ def run_motion(
     keep: bool = True,
     progress: bool | None = None,
     each_frame: Callable[[Frame], None] | None = None,
+    seeding: str = "position",
 ) -> MotionRun:
     """Run every frame of the path (a progress bar on stderr: ``progress`` None = only on a
     terminal); ``each_frame(frame)`` after each one."""
-    run = MotionRun(pipe, cameras, algos, rays=rays, keep=keep, progress=progress)
+    run = MotionRun(pipe, cameras, algos, rays=rays, keep=keep, progress=progress, seeding=seeding)
     bar = tqdm(
         total=run.total,
         desc="motion",
@@ -495,7 +498,8 @@ def animation_frames(run: MotionRun, title: str) -> list[np.ndarray]:
         for a in run.algos:
             tiles.append(caption(_reduce(grey(fr.raw[a])), f"{REGISTRY[a].short}: raw A"))
         sheet = grid(tiles, cols=len(run.algos))
-        out.append(caption(sheet, f"{title} · frame {fr.index + 1}/{run.total}"))
+        # The frame first: a narrow sheet clips the caption's end.
+        out.append(caption(sheet, f"frame {fr.index + 1}/{run.total} · {title}"))
     return out
 
 
@@ -545,7 +549,7 @@ def table(doc: dict) -> str:
     if t:
         lines.append(
             f"{'truth':8s} {f(t['flicker']['rms'], 11)} {f(t['flicker']['p99'])} "
-            f"({t['falloff']}, {t['rays']} rays/pixel, seeded by surface position)"
+            f"({t['falloff']}, {t['rays']} rays/pixel, seeded by {t['seeding']})"
         )
     r = doc["reprojection"]
     if r["points"]:
