@@ -558,3 +558,30 @@ def table(doc: dict) -> str:
             f"dropped {r['off_screen']} off screen, {r['disoccluded']} disoccluded"
         )
     return "\n".join(lines)
+
+
+# -- flicker as a figure of a setting (sweep --metric flicker, tune --max-flicker) -------------
+# The probe path: an orbit of PROBE_ORBIT_DEG in total over PROBE_FRAMES frames (2° a frame)
+# about the view's target, no truth: the flicker of the filtered AO alone.
+PROBE_FRAMES = 5
+PROBE_ORBIT_DEG = 8.0
+
+
+def probe_cameras(scene, camera: Camera) -> list[Camera]:
+    """The probe path's cameras from ``camera`` (its clip planes fitted over the path)."""
+    from app.camera_path import cameras, parse_path
+
+    return cameras(parse_path(f"orbit:{PROBE_ORBIT_DEG:g}"), camera, PROBE_FRAMES, scene.bounds)
+
+
+def probe_description() -> str:
+    return f"orbit {PROBE_ORBIT_DEG:g}° over {PROBE_FRAMES} frames, filtered A, no truth"
+
+
+def flicker_of(pipe, cams: Sequence[Camera], algo: str) -> dict:
+    """Flicker RMS and p99 of ``algo`` at the pipeline's current settings along ``cams``
+    (:func:`probe_cameras`); the pipeline's targets then hold the path's last frame."""
+    run = MotionRun(pipe, cams, (algo,), rays=0, keep=False)
+    while not run.done:
+        run.step()
+    return run.summary()["methods"][algo]["flicker"]

@@ -142,6 +142,7 @@ def plot_pareto(
     ylabel = {
         "rmse": "RMSE vs ray-traced truth (as shipped)",
         "calibrated_rmse": "RMSE vs ray-traced truth (calibrated gain)",
+        "flicker": "flicker: RMS of A_t − A_(t−1) along a short orbit",
     }[metric]
     tw = int(d.textlength(ylabel, font=f_label)) + 4
     lab = Image.new("RGB", (tw, 20), (255, 255, 255))

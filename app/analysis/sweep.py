@@ -90,6 +90,7 @@ from app.algorithms import ALGOS, REGISTRY, owner_of
 from app.analysis import (
     ROUNDS,  # interleaved timing rounds per point (module doc)
     metrics,
+    motion,
     reference,
     screen_truth,
 )
@@ -101,7 +102,9 @@ from app.params import ALIASES, SAMPLES_PER_BAND, ParamError, Params, lookup
 from app.pipeline import Pipeline
 
 CALIBRATION_ORBIT_DEG = 25.0
-METRICS = ("rmse", "calibrated_rmse")
+# The error axis of the front: RMSE as shipped or calibrated, or the flicker along a short
+# orbit (app/analysis/motion.py flicker_of: RMS of A_t − A_{t−1} at co-visible points).
+METRICS = ("rmse", "calibrated_rmse", "flicker")
 TRUTHS = ("world", "screen")  # the world-space reference, the depth-buffer truth (module doc)
 TRUTH_TITLES = {"world": "world truth", "screen": "depth-buffer truth"}
 # Short names for the plot's labels of front points.
@@ -278,6 +281,9 @@ class Point:
             return self.shipped.rmse
         if metric == "calibrated_rmse":
             return self.calibrated.rmse if self.calibrated is not None else math.nan
+        if metric == "flicker":
+            v = self.extra.get("flicker_rms")
+            return math.nan if v is None else float(v)
         raise ValueError(f"metric {metric!r}: must be one of {', '.join(METRICS)}")
 
     def cost_interval(self) -> tuple[float, float]:
@@ -625,6 +631,7 @@ def run_sweep(
                 how = "from the cache" if r.from_cache else f"traced in {r.seconds:.1f} s"
                 say(f"  {v.name}: reference {name} ({r.rays} rays) {how}")
         bar = progress_bar(len(todo) * (1 + rounds), "sweep", progress, unit="step")
+        probe = motion.probe_cameras(scene, camera) if metric == "flicker" else None
         points = []
         for a, combo, params in todo:
             bar.set_postfix_str(
@@ -641,6 +648,10 @@ def run_sweep(
                     settings=combo,
                 )
             )
+            if metric == "flicker":  # along the probe path, at the point's settings
+                bar.set_postfix_str(f"flicker {a} {points[-1].label()}")
+                f = motion.flicker_of(pipe, probe, a)
+                points[-1].extra.update(flicker_rms=f["rms"], flicker_p99=f["p99"])
             bar.update()
 
         def time_one(i: int) -> list[dict[str, float]]:
@@ -680,6 +691,7 @@ def run_sweep(
             "point is dominated by one at least as accurate and clearly faster (q3 below its "
             "q1), or of overlapping cost and more accurate",
             "metric": metric,
+            "flicker": motion.probe_description() if metric == "flicker" else None,
             "grid": {k: list(v) for k, v in grid.items()},
             "algos": list(algos),
             "camera": {
@@ -750,6 +762,9 @@ CSV_FIELDS = (
     # Added with --truth: the truth every row is scored against and its T (m, screen only).
     "truth",
     "thickness",
+    # Added with --metric flicker (empty otherwise): RMS and p99 of A_t − A_{t−1}.
+    "flicker_rms",
+    "flicker_p99",
 )
 
 
@@ -786,6 +801,10 @@ def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
             "time_frames": len(p.time_samples_ms),
             "truth": result.meta.get("truth_source", "world"),
             "thickness": "" if thickness is None else f"{thickness:.4g}",
+            **{
+                k: "" if p.extra.get(k) is None else f"{p.extra[k]:.5f}"
+                for k in ("flicker_rms", "flicker_p99")
+            },
         }
         for c in pass_cols:
             key = next((k for k in p.passes if k.split(".", 1)[-1] == c), None)
@@ -877,6 +896,7 @@ def points_from_json(doc: Mapping[str, Any]) -> list[Point]:
             time_q1_ms=num(p, "time_q1_ms"),  # absent from files before the spreads
             time_q3_ms=num(p, "time_q3_ms"),
             time_samples_ms=list(p.get("time_samples_ms") or []),
+            extra={k: p[k] for k in ("flicker_rms", "flicker_p99") if p.get(k) is not None},
         )
         for p in doc["points"]
     ]
@@ -888,7 +908,9 @@ def front_table(points: Sequence[Point], metric: str = "rmse", which: str = "fro
     rows = sorted((p for p in points if getattr(p, which)), key=lambda p: p.time_ms)
     head = (
         f"{'algo':8s} {'time ms':>9s} {'IQR (q1-q3)':>13s} {'min-max':>13s} {'RMSE':>7s} "
-        f"{'cal.RMSE':>8s} {'SSIM':>6s} {'signed':>7s}  settings"
+        f"{'cal.RMSE':>8s} {'SSIM':>6s} {'signed':>7s}"
+        + (f" {'flicker':>7s}" if metric == "flicker" else "")
+        + "  settings"
     )
     lines = [head, "-" * max(len(head), 72)]
     for p in rows:
@@ -897,7 +919,8 @@ def front_table(points: Sequence[Point], metric: str = "rmse", which: str = "fro
         lines.append(
             f"{p.algo:8s} {p.time_ms:9.2f} {q1:6.1f}-{q3:<6.1f} "
             f"{p.time_min_ms:6.1f}-{p.time_max_ms:<6.1f} "
-            f"{p.shipped.rmse:7.4f} {cal:>8s} {p.shipped.ssim:6.3f} {p.shipped.signed:+7.4f}  "
-            f"{p.label()}"
+            f"{p.shipped.rmse:7.4f} {cal:>8s} {p.shipped.ssim:6.3f} {p.shipped.signed:+7.4f}"
+            + (f" {p.error('flicker'):7.4f}" if metric == "flicker" else "")
+            + f"  {p.label()}"
         )
     return "\n".join(lines)

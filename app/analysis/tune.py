@@ -44,6 +44,13 @@ When both searches are done, the finalists (:func:`finalists`: for a budget, the
 whose q1 is within it; for a target, those meeting it) are timed again together in
 interleaved rounds, and the answers are chosen from those timings.
 
+**Steady as well** (``max_flicker = X``, ``--max-flicker X``): every setting is also rendered
+along a short orbit from the first view and its flicker measured (the RMS of A_t − A_{t−1} at
+co-visible points, :func:`app.analysis.motion.flicker_of`, as ``sweep --metric flicker``);
+only settings of flicker ≤ X meet either question, and when none does, the one nearest to
+meeting both (:func:`shortfall`) is the answer. The fitted tone moves the flicker with it, so
+the fitted answer's flicker is measured again at its tone.
+
 **Tone: with and without a fit.** σ and k (Alchemy), or the contrast c (VO, HBAO), do not
 change the cost; they set the global tone, which the truth may want darker or lighter. Every
 setting is scored twice: *shipped* (tone as given) and *fitted*: after the least-squares gain γ
@@ -66,7 +73,7 @@ import numpy as np
 
 from app.algorithms import ALGOS, REGISTRY, owner_of
 from app.algorithms import get as get_algorithm
-from app.analysis import metrics
+from app.analysis import metrics, motion
 from app.analysis.sweep import (
     ROUNDS,
     View,
@@ -133,6 +140,7 @@ class Evaluation:
     time_q3_ms: float = math.nan
     time_samples_ms: list[float] = field(default_factory=list)  # per-frame totals, as timed
     timings: int = 0  # how many times it was timed (the incumbent is timed again per step)
+    flicker: float = math.nan  # flicker RMS along the probe path (only with max_flicker)
 
     def cost_interval(self) -> tuple[float, float]:
         """[q1, q3] of the cost, compared as the sweep's front does; [t, t] without them."""
@@ -165,6 +173,7 @@ class Evaluation:
             "fitted_error": f(self.fitted_error),
             "gain": f(self.gain),
             "per_view_error": [f(x) for x in self.per_view],
+            "flicker": f(self.flicker),
             **({"invalid": self.invalid} if self.invalid else {}),
         }
 
@@ -211,6 +220,7 @@ class Evaluator:
         timer: Callable[[Params], float] | None = None,
         progress: bool | None = None,
         on_eval: Callable[[Evaluation], Any] | None = None,
+        max_flicker: float | None = None,
     ):
         get_algorithm(algo)  # a ValueError naming the valid ones
         check_truth(truth, thickness)
@@ -243,6 +253,18 @@ class Evaluator:
             raise
         self.cache: dict[tuple, Evaluation] = {}
         self.renders = 0
+        # With a flicker limit every setting is also rendered along the probe path from view 0
+        # (app/analysis/motion.py flicker_of).
+        self.max_flicker = max_flicker
+        self.probe = None if max_flicker is None else motion.probe_cameras(scene, self.cameras[0])
+
+    def flicker(self, params: Params) -> float:
+        """Flicker RMS of ``params`` along the probe path (NaN without a flicker limit)."""
+        if self.probe is None:
+            return math.nan
+        self.pipes[0].set_params(params)
+        self.renders += len(self.probe) + 1
+        return float(motion.flicker_of(self.pipes[0], self.probe, self.algo)["rms"])
 
     @property
     def truth_key(self) -> str:
@@ -315,7 +337,9 @@ class Evaluator:
             fitted, _ = pooled_rmse(ests, truths, masks, gain)
         except ValueError:  # no obscurance to scale
             gain, fitted = math.nan, err
-        return Evaluation(dict(settings), params, math.nan, err, fitted, gain, per_view=each)
+        ev = Evaluation(dict(settings), params, math.nan, err, fitted, gain, per_view=each)
+        ev.flicker = self.flicker(params)
+        return ev
 
     @staticmethod
     def key_of(settings: Mapping[str, Any]) -> tuple:
@@ -345,10 +369,28 @@ class Evaluator:
 
 
 # -- the search -------------------------------------------------------------------------------
-def objective(mode: str, limit: float, fitted: bool) -> Callable[[Evaluation], tuple]:
+def steady(ev: Evaluation, max_flicker: float | None) -> bool:
+    """Within the flicker limit (always, without one)."""
+    return max_flicker is None or ev.flicker <= max_flicker
+
+
+def shortfall(ev: Evaluation, mode: str, limit: float, fitted: bool, max_flicker) -> float:
+    """How far a setting is from meeting the question, as a ratio ≥ 1 where it misses: the
+    largest of cost/budget (or error/target) and flicker/limit."""
+    err = ev.fitted_error if fitted else ev.error
+    worst = (ev.time_ms if mode == "budget" else err) / limit
+    if max_flicker is not None:
+        worst = max(worst, ev.flicker / max_flicker if max_flicker > 0 else math.inf)
+    return worst
+
+
+def objective(
+    mode: str, limit: float, fitted: bool, max_flicker: float | None = None
+) -> Callable[[Evaluation], tuple]:
     """A sort key (smaller is better) of an Evaluation for ``mode`` = budget | target, on the
     medians alone; recorded in the search trace. The choices are made by :func:`choose`,
-    which compares costs by their spreads."""
+    which compares costs by their spreads. With ``max_flicker`` a setting that flickers more
+    meets neither question; among those, the nearest to meeting them (:func:`shortfall`)."""
 
     def err(ev):
         return ev.fitted_error if fitted else ev.error
@@ -356,6 +398,11 @@ def objective(mode: str, limit: float, fitted: bool) -> Callable[[Evaluation], t
     def key(ev: Evaluation) -> tuple:
         if ev.params is None or not math.isfinite(ev.time_ms) or not math.isfinite(err(ev)):
             return (2, math.inf, math.inf)
+        if max_flicker is not None:
+            if not math.isfinite(ev.flicker):
+                return (2, math.inf, math.inf)
+            if not steady(ev, max_flicker):
+                return (1, shortfall(ev, mode, limit, fitted, max_flicker), ev.time_ms)
         if mode == "budget":
             if ev.time_ms <= limit:
                 return (0, err(ev), ev.time_ms)
@@ -369,8 +416,10 @@ def objective(mode: str, limit: float, fitted: bool) -> Callable[[Evaluation], t
     return key
 
 
-def meets(ev: Evaluation, mode: str, limit: float, fitted: bool) -> bool:
-    return objective(mode, limit, fitted)(ev)[0] == 0
+def meets(
+    ev: Evaluation, mode: str, limit: float, fitted: bool, max_flicker: float | None = None
+) -> bool:
+    return objective(mode, limit, fitted, max_flicker)(ev)[0] == 0
 
 
 def cheapest(evs: Sequence[Evaluation], fitted: bool) -> Evaluation:
@@ -386,12 +435,19 @@ def cheapest(evs: Sequence[Evaluation], fitted: bool) -> Evaluation:
     return evs[front[0]]
 
 
-def choose(evs: Sequence[Evaluation], mode: str, limit: float, fitted: bool) -> Evaluation | None:
+def choose(
+    evs: Sequence[Evaluation],
+    mode: str,
+    limit: float,
+    fitted: bool,
+    max_flicker: float | None = None,
+) -> Evaluation | None:
     """The best of ``evs`` for the question (module doc), or None when none is usable. A
     budget: within it (median cost ≤ budget) the most accurate; over it, the
     :func:`cheapest`. A target: meeting it, the :func:`cheapest`; missing it, the most
-    accurate."""
-    key = objective(mode, limit, fitted)
+    accurate. With ``max_flicker`` only the settings within it meet either; when none does,
+    the one nearest to meeting both (:func:`shortfall`)."""
+    key = objective(mode, limit, fitted, max_flicker)
 
     def err(ev):
         return ev.fitted_error if fitted else ev.error
@@ -400,25 +456,39 @@ def choose(evs: Sequence[Evaluation], mode: str, limit: float, fitted: bool) -> 
     if not usable:
         return None
     ok = [e for e in usable if key(e)[0] == 0]
+    if not ok and max_flicker is not None:
+        return min(
+            usable, key=lambda e: (shortfall(e, mode, limit, fitted, max_flicker), e.time_ms)
+        )
     if mode == "budget":
         return min(ok, key=lambda e: (err(e), e.time_ms)) if ok else cheapest(usable, fitted)
     return cheapest(ok, fitted) if ok else min(usable, key=lambda e: (err(e), e.time_ms))
 
 
-def finalists(evs: Sequence[Evaluation], mode: str, limit: float) -> list[Evaluation]:
+def finalists(
+    evs: Sequence[Evaluation], mode: str, limit: float, max_flicker: float | None = None
+) -> list[Evaluation]:
     """The settings whose costs decide the answer, for either tone: a budget, those whose
     cost may be within it (q1 ≤ budget; none: every usable one, the cheapest is chosen); a
-    target, those meeting it as shipped or with the gain estimate."""
+    target, those meeting it as shipped or with the gain estimate; with ``max_flicker``,
+    only those within it as well."""
     usable = [e for e in evs if e.params is not None and math.isfinite(e.time_ms)]
+    usable = [e for e in usable if steady(e, max_flicker)]
     if mode == "budget":
         return [e for e in usable if e.cost_interval()[0] <= limit] or usable
     return [e for e in usable if min(e.error, e.fitted_error) <= limit]
 
 
-def ranked(evs: Sequence[Evaluation], mode: str, limit: float, fitted: bool) -> list[Evaluation]:
+def ranked(
+    evs: Sequence[Evaluation],
+    mode: str,
+    limit: float,
+    fitted: bool,
+    max_flicker: float | None = None,
+) -> list[Evaluation]:
     """The usable ``evs`` best first: :func:`choose`, then :func:`choose` of the rest, …"""
     rest, out = list(evs), []
-    while (best := choose(rest, mode, limit, fitted)) is not None:
+    while (best := choose(rest, mode, limit, fitted, max_flicker)) is not None:
         out.append(best)
         rest = [e for e in rest if e is not best]
     return out
@@ -596,10 +666,12 @@ class Answer:
     met: bool
     tone: Tone | None = None
     trace: SearchTrace | None = None
+    flicker: float = math.nan  # verified along the probe path (with a flicker limit)
 
     def as_dict(self) -> dict[str, Any]:
         return {
             "fitted": self.fitted,
+            "flicker": self.flicker if math.isfinite(self.flicker) else None,
             "settings": dict(self.evaluation.settings),
             "time_ms": self.time_ms,
             **{
@@ -672,10 +744,15 @@ def tune(
     timer: Callable[[Params], float] | None = None,
     progress: bool | None = None,
     say: Callable[[str], Any] = print,
+    max_flicker: float | None = None,
 ) -> TuneResult:
     """Search (module doc); exactly one of ``budget_ms`` and ``target_error``; every view
-    scored against ``truth`` (world | screen; ``thickness``: the screen truth's T)."""
+    scored against ``truth`` (world | screen; ``thickness``: the screen truth's T).
+    ``max_flicker``: also require a flicker RMS along the probe path (app/analysis/motion.py
+    flicker_of, from view 0) of at most this much."""
     check_truth(truth, thickness)
+    if max_flicker is not None and not (math.isfinite(max_flicker) and max_flicker > 0):
+        raise ValueError(f"tune: max_flicker = {max_flicker!r}: must be a positive number")
     if (budget_ms is None) == (target_error is None):
         raise ValueError("tune: give exactly one of budget_ms and target_error")
     mode, limit = ("budget", budget_ms) if budget_ms is not None else ("target", target_error)
@@ -697,9 +774,10 @@ def tune(
             f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in ev.settings.items()
         )
         q1, q3 = ev.cost_interval()
+        flick = f"  flicker {ev.flicker:.4f}" if max_flicker is not None else ""
         say(
             f"  [{count[0]:3d}] {text:44s} {ev.time_ms:8.2f} ms (IQR {q1:.2f}-{q3:.2f})  "
-            f"RMSE {ev.error:.4f}  fitted {ev.fitted_error:.4f}"
+            f"RMSE {ev.error:.4f}  fitted {ev.fitted_error:.4f}{flick}"
         )
 
     evaluator = Evaluator(
@@ -719,6 +797,7 @@ def tune(
         timer=timer,
         progress=progress,
         on_eval=tick,
+        max_flicker=max_flicker,
     )
     try:
         traces = {}
@@ -728,46 +807,52 @@ def tune(
                 evaluator,
                 lattice,
                 start,
-                objective(mode, limit, fitted),
+                objective(mode, limit, fitted, max_flicker),
                 max_evals,
-                pick=lambda evs, f=fitted: choose(evs, mode, limit, f),
+                pick=lambda evs, f=fitted: choose(evs, mode, limit, f, max_flicker),
                 evaluate_many=evaluator.evaluate_many,
             )
         # The choice is made among settings timed together: the finalists of both searches
         # (both share the cache) are timed again in interleaved rounds, so that the drift of
         # the machine during the search does not decide between them.
         pool = list(evaluator.cache.values())
-        last = finalists(pool, mode, limit)
+        last = finalists(pool, mode, limit, max_flicker)
         if len(last) > 1:
             say(f"timing {len(last)} finalists together ({evaluator.rounds} interleaved rounds)")
             evaluator.time_together(last)
         answers = {}
-        best = choose(pool, mode, limit, False) or traces[False].best
+        best = choose(pool, mode, limit, False, max_flicker) or traces[False].best
         answers[False] = Answer(
             False,
             best,
             best.params or base,
             best.time_ms,
             best.error,
-            meets(best, mode, limit, False),
+            meets(best, mode, limit, False, max_flicker),
             None,
             traces[False],
+            best.flicker,
         )
         # Verify the fitted winner by rendering it with the fitted tone; in target mode, when
         # the verified error misses the target, the runners-up (up to 5) in turn.
         chosen = None
-        for cand in ranked(pool, mode, limit, True)[:5]:
+        for cand in ranked(pool, mode, limit, True, max_flicker)[:5]:
             tone = fit_tone(evaluator, cand, refine_k)
             params = cand.params.replace(**tone.values)
             ok = cand.time_ms <= limit if mode == "budget" else tone.error <= limit
+            # The tone moves the flicker with it (1 − A scales): verified at the fitted tone.
+            flicker = evaluator.flicker(params)
+            ok = ok and (max_flicker is None or flicker <= max_flicker)
             if chosen is None or ok:
-                chosen = (cand, tone, params, ok)
-            if ok or mode == "budget":
+                chosen = (cand, tone, params, ok, flicker)
+            if ok or (mode == "budget" and max_flicker is None):
                 break
         if chosen is None:
             raise ValueError("tune: no setting of the space could be rendered")
-        cand, tone, params, ok = chosen
-        answers[True] = Answer(True, cand, params, cand.time_ms, tone.error, ok, tone, traces[True])
+        cand, tone, params, ok, flicker = chosen
+        answers[True] = Answer(
+            True, cand, params, cand.time_ms, tone.error, ok, tone, traces[True], flicker
+        )
         from app.gl.context import is_software, renderer_name
 
         meta = {
@@ -792,6 +877,8 @@ def tune(
             # Which truth the errors are against, and its T (m; the screen's only).
             "truth": truth,
             "thickness": T,
+            "max_flicker": max_flicker,
+            "flicker": None if max_flicker is None else motion.probe_description(),
             "rays": rays,
             "evaluations": len(evaluator.cache),
             "renders": evaluator.renders,
@@ -824,12 +911,15 @@ def tune(
 def summary(result: TuneResult) -> str:
     """The two answers as a terminal table."""
     unit = "ms budget" if result.mode == "budget" else "RMSE target"
+    if result.meta.get("max_flicker") is not None:
+        unit += f" and flicker at most {result.meta['max_flicker']:g}"
     lines = [
         f"{result.algo} on {result.meta['scene']} {result.meta['size'][0]}x"
         f"{result.meta['size'][1]} ({result.meta['renderer']}): {result.limit:g} {unit}, "
         f"{result.meta['evaluations']} settings measured over {len(result.views)} views, "
         f"vs the {truth_label(result.meta.get('truth', 'world'), result.meta.get('thickness'))}",
-        f"{'tone':22s} {'time ms':>8s} {'IQR (q1-q3)':>13s} {'RMSE':>7s} {'met':>4s}  settings",
+        f"{'tone':22s} {'time ms':>8s} {'IQR (q1-q3)':>13s} {'RMSE':>7s} {'flicker':>7s} "
+        f"{'met':>4s}  settings",
     ]
     for ans in (result.shipped, result.fitted):
         settings = ", ".join(
@@ -841,8 +931,9 @@ def summary(result: TuneResult) -> str:
         else:
             tone = "as shipped"
         q1, q3 = ans.evaluation.cost_interval()
+        flick = f"{ans.flicker:7.4f}" if math.isfinite(ans.flicker) else f"{'-':>7s}"
         lines.append(
-            f"{tone:22s} {ans.time_ms:8.2f} {q1:6.2f}-{q3:<6.2f} {ans.error:7.4f} "
+            f"{tone:22s} {ans.time_ms:8.2f} {q1:6.2f}-{q3:<6.2f} {ans.error:7.4f} {flick} "
             f"{'yes' if ans.met else 'NO':>4s}  {settings}"
         )
     return "\n".join(lines)

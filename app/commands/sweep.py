@@ -4,7 +4,7 @@
                    --grid NAME=v1,v2,... [--grid ...] --out DIR
                    [--preset FILE] [--set ...] [--rays N] [--calibration-rays N]
                    [--no-calibration] [--rounds N] [--repeat N]
-                   [--metric rmse|calibrated_rmse] [--truth world|screen [--thickness T]]
+                   [--metric rmse|calibrated_rmse|flicker] [--truth world|screen [--thickness T]]
 
 See app/analysis/sweep.py for what is measured. Writes DIR/points.csv, DIR/points.json and
 DIR/pareto.png, and prints the Pareto front.
@@ -92,9 +92,11 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--metric",
-        choices=("rmse", "calibrated_rmse"),
+        choices=("rmse", "calibrated_rmse", "flicker"),
         default="rmse",
-        help="the error axis of the front and the plot (default rmse, as shipped)",
+        help="the error axis of the front and the plot (default rmse, as shipped; flicker: "
+        "RMS of A_t - A_t-1 at co-visible points along an 8-degree orbit of 5 frames, each "
+        "point rendered along it)",
     )
     add_truth_options(p)
     p.set_defaults(func=run)

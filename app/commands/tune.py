@@ -1,7 +1,7 @@
 """aostudio tune: the cheapest settings meeting an error target, or the most accurate within a
 time budget, over several views; written as a preset.
 
-    aostudio tune [SCENE] (--budget-ms X | --target-error E) [--platform NAME]
+    aostudio tune [SCENE] (--budget-ms X | --target-error E) [--max-flicker X] [--platform NAME]
                   [camera options] [--size WxH] [--algo alchemy|vo|hbao] [--views N]
                   [--space NAME=v1,v2 ...] [--preset FILE] [--set ...] [--rays N]
                   [--rounds N] [--repeat N] [--max-evals N] [--out FILE] [--force]
@@ -53,6 +53,13 @@ def register(sub) -> None:
         type=float,
         metavar="E",
         help="largest RMSE against the truth (--truth), pooled over the views",
+    )
+    p.add_argument(
+        "--max-flicker",
+        type=float,
+        metavar="X",
+        help="also require the flicker (RMS of A_t - A_t-1 at co-visible points along a short "
+        "orbit from the first view, as sweep --metric flicker measures it) to be at most X",
     )
     p.add_argument(
         "--platform",
@@ -207,6 +214,8 @@ def run(args) -> int:
     if not limit > 0:
         flag = "--budget-ms" if args.budget_ms is not None else "--target-error"
         raise UsageError(f"{flag} {limit}: must be > 0")
+    if args.max_flicker is not None and not args.max_flicker > 0:
+        raise UsageError(f"--max-flicker {args.max_flicker}: must be > 0")
     space = sweep.parse_grid(args.space) if args.space else None
     # The scene's name is its file's stem (app/scene.py): the default --out is known now, so
     # every output is checked before the search, not after it.
@@ -239,6 +248,7 @@ def run(args) -> int:
             truth=args.truth,
             thickness=args.thickness,
             say=say,
+            max_flicker=args.max_flicker,
         )
     finally:
         ctx.release()
