@@ -242,3 +242,109 @@ def test_motion_command_writes_its_three_outputs(tmp_path):
         assert im.n_frames == 2
     assert (out / "motion.png").stat().st_size > 0
     assert main(["motion", "--path", "static", "--frames", "2", "--out", str(out)]) != 0
+
+
+# -- flicker as part of the trade: sweep --metric flicker, tune --max-flicker -------------------
+def test_sweep_ranks_settings_by_their_flicker(ctx, programs, tmp_path):
+    from app.analysis import sweep
+    from app.params import layered
+
+    scene, cam = synthetic.wall_on_floor()
+    res = sweep.run_sweep(
+        ctx,
+        scene,
+        cam,
+        SIZE,
+        layered(scene.diagonal),
+        ("alchemy",),
+        {"filter_radius": [0, 6]},
+        rays=4,
+        calibrate=False,
+        rounds=1,
+        metric="flicker",
+        timer=lambda algo, p: 1.0 + p.filter_radius,  # a cost model: tests never time
+        programs=programs,
+        progress=False,
+        say=lambda *_: None,
+    )
+    by_r = {p.settings["filter_radius"]: p for p in res.points}
+    # The filter averages the per-pixel pattern, so the wide one flickers less.
+    assert 0 < by_r[6].error("flicker") < 0.7 * by_r[0].error("flicker")
+    assert by_r[0].front and by_r[6].front  # cheaper vs steadier: both on the front
+    paths = sweep.write_outputs(res, tmp_path)
+    text = paths["csv"].read_text()
+    assert "flicker_rms" in text.splitlines()[0]
+    back = sweep.points_from_json(json.loads(paths["json"].read_text()))
+    assert [p.error("flicker") for p in back] == pytest.approx(
+        [p.error("flicker") for p in res.points]
+    )
+
+
+def test_tune_meets_a_flicker_limit_beside_its_target(ctx, programs):
+    from app.analysis import tune
+    from app.params import layered
+
+    scene, cam = synthetic.wall_on_floor()
+    base = layered(scene.diagonal)
+    space = {"s": (3, 12), "filter_radius": (0, 6), "max_bands": (1,), "ao_scale": (1.0,)}
+
+    def cost(p):
+        return 0.5 * p.s + 1.0 * p.filter_radius
+
+    def run(**kw):
+        return tune.tune(
+            ctx,
+            scene,
+            cam,
+            SIZE,
+            base,
+            views=1,
+            space=space,
+            rays=4,
+            rounds=1,
+            refine_k=False,
+            programs=programs,
+            timer=cost,
+            say=lambda *_: None,
+            target_error=1.0,  # every setting meets it: the flicker limit decides
+            **kw,
+        )
+
+    free = run()
+    assert free.shipped.evaluation.settings == {
+        "s": 3,
+        "filter_radius": 0,
+        "max_bands": 1,
+        "ao_scale": 1.0,
+    }
+    assert math.isnan(free.shipped.flicker)
+    ev = tune.Evaluator(
+        ctx,
+        scene,
+        SIZE,
+        base,
+        "alchemy",
+        [cam],
+        rays=4,
+        programs=programs,
+        timer=cost,
+        max_flicker=1.0,
+    )
+    try:
+        flick = {
+            (s, r): ev({"s": s, "filter_radius": r, "max_bands": 1, "ao_scale": 1.0}).flicker
+            for s in (3, 12)
+            for r in (0, 6)
+        }
+    finally:
+        ev.release()
+    limit = (min(flick.values()) + flick[(3, 0)]) / 2
+    steady = {k: f for k, f in flick.items() if f <= limit}
+    assert (3, 0) not in steady and steady
+    res = run(max_flicker=limit)
+    got = res.shipped.evaluation.settings
+    assert res.shipped.met and res.shipped.flicker <= limit
+    assert (got["s"], got["filter_radius"]) == min(
+        steady, key=lambda k: cost(base.replace(s=k[0], filter_radius=k[1]))
+    )
+    assert res.fitted.flicker <= limit or not res.fitted.met
