@@ -762,10 +762,10 @@ CSV_FIELDS = (
     # Added with --truth: the truth every row is scored against and its T (m, screen only).
     "truth",
     "thickness",
-    # Added with --metric flicker (empty otherwise): RMS and p99 of A_t − A_{t−1}.
-    "flicker_rms",
-    "flicker_p99",
 )
+# Appended with --metric flicker only (the older columns keep their places): RMS and p99 of
+# A_t − A_{t−1} along the probe path.
+FLICKER_FIELDS = ("flicker_rms", "flicker_p99")
 
 
 def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
@@ -774,6 +774,8 @@ def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
     thickness = result.meta.get("thickness")
     fields = list(CSV_FIELDS[:2]) + dims + list(CSV_FIELDS[2:6])
     fields += [f"{c}_ms" for c in pass_cols] + list(CSV_FIELDS[6:])
+    flicker = any(k in p.extra for p in result.points for k in FLICKER_FIELDS)
+    fields += list(FLICKER_FIELDS) if flicker else []
     rows = []
     for p in result.points:
         row = {
@@ -803,7 +805,7 @@ def csv_rows(result: SweepResult) -> tuple[list[str], list[dict[str, Any]]]:
             "thickness": "" if thickness is None else f"{thickness:.4g}",
             **{
                 k: "" if p.extra.get(k) is None else f"{p.extra[k]:.5f}"
-                for k in ("flicker_rms", "flicker_p99")
+                for k in (FLICKER_FIELDS if flicker else ())
             },
         }
         for c in pass_cols:
@@ -896,7 +898,7 @@ def points_from_json(doc: Mapping[str, Any]) -> list[Point]:
             time_q1_ms=num(p, "time_q1_ms"),  # absent from files before the spreads
             time_q3_ms=num(p, "time_q3_ms"),
             time_samples_ms=list(p.get("time_samples_ms") or []),
-            extra={k: p[k] for k in ("flicker_rms", "flicker_p99") if p.get(k) is not None},
+            extra={k: p[k] for k in FLICKER_FIELDS if p.get(k) is not None},
         )
         for p in doc["points"]
     ]
