@@ -2,7 +2,7 @@
 with one setting changed at a time, on repository scenes along one camera path.
 
     PYTHONPATH=. python3 benchmarks/motion_settings.py [--scenes A,B] [--size 320x180]
-                 [--path orbit:20] [--frames 12]
+                 [--path orbit:20] [--frames 12] [--only s,lod,...]
 
 Prints a markdown table per scene (flicker RMS and view dependence RMS of each method, ratio
 to the shipped defaults) for docs/speed-accuracy.md "In motion". No truth is traced (flicker
@@ -50,7 +50,12 @@ def main() -> int:
     ap.add_argument("--size", type=parse_size, default=(320, 180))
     ap.add_argument("--path", default="orbit:20")
     ap.add_argument("--frames", type=int, default=12)
+    ap.add_argument(
+        "--only", default="", metavar="A,B", help="only the changes of these parameters"
+    )
     args = ap.parse_args()
+    only = set(filter(None, args.only.split(",")))
+    changes = [c for c in CHANGES if not c or not only or set(c) & only]
     ctx = create_context()
     print(f"renderer: {renderer_name(ctx)}; {args.path}, {args.frames} frames, {args.size}")
     for path in args.scenes.split(","):
@@ -61,7 +66,7 @@ def main() -> int:
         pipe = Pipeline(ctx, scene, args.size, base)
         rows, ref = [], None
         t0 = time.perf_counter()
-        for change in CHANGES:
+        for change in changes:
             pipe.set_params(base.replace(**change))
             run = motion.run_motion(pipe, cams, ALGOS, rays=0, keep=False, progress=False)
             doc = run.summary()

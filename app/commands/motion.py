@@ -84,7 +84,7 @@ def run(args) -> int:
     import json
 
     from app.algorithms import ALGOS
-    from app.camera_path import PathError, cameras, parse_path
+    from app.camera_path import MAX_FRAMES, PathError, cameras, parse_path
     from app.commands.bench import parse_algos
     from app.commands.options import UsageError, scene_setup
     from app.fileio import ResultsFolder, atomic_write_text
@@ -96,6 +96,8 @@ def run(args) -> int:
         spec = parse_path(args.path)
     except PathError as e:
         raise UsageError(str(e)) from None
+    if spec.kind != "file" and not 1 <= args.frames <= MAX_FRAMES:
+        raise UsageError(f"--frames {args.frames}: must be in [1, {MAX_FRAMES}]")
     folder = ResultsFolder(args.out, "motion", OUTPUTS, force=args.force)
     folder.check()
     scene, camera, params = scene_setup(args)
