@@ -89,7 +89,8 @@ def main() -> int:
             cells = []
             for a in ALGOS:
                 f, v = figs[a]
-                cells.append(f"{f:.4f} ({f / ref[a][0]:.2f})")
+                ratio = f"{f / ref[a][0]:.2f}" if ref[a][0] > 0 else "-"
+                cells.append(f"{f:.4f} ({ratio})")
                 cells.append(f"{v:.4f}")
             print(f"| {name} | " + " | ".join(cells) + " |")
     return 0
