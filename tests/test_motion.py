@@ -120,7 +120,11 @@ def test_reprojection_matches_the_closed_form_and_counts_what_it_drops(make_pipe
     g1, g0 = geo["after"], geo["before"]
     m = reproject.match(g1.P[g1.mask], g1.N[g1.mask], g0)
     rows, cols = np.nonzero(g1.mask)
-    depth = -(g1.P[g1.mask] @ after.view_matrix()[:3, :3].T + after.view_matrix()[:3, 3])[:, 2]
+    seen = -(g1.P[g1.mask] @ after.view_matrix()[:3, :3].T + after.view_matrix()[:3, 3])[:, 2]
+    # The closed form takes the scene's depths, not the G-buffer's: the wall at 5 m, the box's
+    # front face (the only face this camera sees) at 2.5 m.
+    depth = np.where(seen > 4.0, 5.0, 2.5)
+    assert np.allclose(seen, depth, rtol=1e-4)
     shift = proj_scale(50.0, SIZE[1]) * dx / depth
     closed_x, closed_y = cols + shift, rows.astype(float)
     on = m.valid
