@@ -11,8 +11,6 @@ refused before any work unless ``--force`` (app/fileio.py ResultsFolder).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 # What compare writes into its folder (how earlier results are recognised).
 OUTPUTS = (
     "sheet.png",
@@ -24,7 +22,7 @@ OUTPUTS = (
 
 
 def register(sub) -> None:
-    from app.commands.options import add_scene_options
+    from app.commands.options import add_results_options, add_scene_options
 
     p = sub.add_parser("compare", help="Alchemy vs VO vs HBAO vs the ray-traced reference")
     add_scene_options(p, default_size=(640, 360))
@@ -45,13 +43,7 @@ def register(sub) -> None:
     p.add_argument(
         "--repeat", type=int, default=3, metavar="N", help="timed runs per pass (default 3)"
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier results in --out (their files that this run does not write "
-        "again are removed)",
-    )
+    add_results_options(p)
     p.set_defaults(func=run)
 
 

@@ -13,8 +13,6 @@ folder that holds earlier results is refused before any work unless ``--force``
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from app.analysis import ROTATIONS  # light: the package's __init__ only
 
 # What errors writes into its folder (how earlier results are recognised).
@@ -24,7 +22,7 @@ DEFAULT_RAYS = 128
 
 
 def register(sub) -> None:
-    from app.commands.options import add_scene_options
+    from app.commands.options import add_results_options, add_scene_options
 
     p = sub.add_parser(
         "errors",
@@ -64,13 +62,7 @@ def register(sub) -> None:
         metavar="N",
         help=f"frames averaged for the converged estimate (default {ROTATIONS})",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier results in --out (their files that this run does not write "
-        "again are removed)",
-    )
+    add_results_options(p)
     p.set_defaults(func=run)
 
 

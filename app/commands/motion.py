@@ -14,8 +14,6 @@ refused before any work unless ``--force`` (app/fileio.py ResultsFolder).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 # What motion writes into its folder (how earlier results are recognised).
 OUTPUTS = ("motion.json", "motion.png", "motion_anim.png")
 DEFAULT_SIZE = (320, 180)
@@ -25,7 +23,7 @@ DEFAULT_RAYS = 64  # app.analysis.motion.DEFAULT_RAYS (not imported here: keeps 
 
 
 def register(sub) -> None:
-    from app.commands.options import add_scene_options
+    from app.commands.options import add_results_options, add_scene_options
 
     p = sub.add_parser(
         "motion",
@@ -70,13 +68,7 @@ def register(sub) -> None:
         help=f"rays per pixel of the world truth in each frame (default {DEFAULT_RAYS}; 0 = "
         "no truth: no RMSE, signed error or truth flicker)",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier results in --out (their files that this run does not write "
-        "again are removed)",
-    )
+    add_results_options(p)
     p.set_defaults(func=run)
 
 

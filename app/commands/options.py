@@ -14,7 +14,14 @@ from app import DEFAULT_SCENE, ROOT
 from app.frontend import UsageError, load_scene_arg, resolve_camera, resolve_params
 from app.params import TABLE
 
-__all__ = ["UsageError", "add_scene_options", "has_display", "parse_size", "scene_setup"]
+__all__ = [
+    "UsageError",
+    "add_results_options",
+    "add_scene_options",
+    "has_display",
+    "parse_size",
+    "scene_setup",
+]
 
 
 def parse_vec3(text: str) -> tuple[float, float, float]:
@@ -75,6 +82,18 @@ def add_scene_options(
         metavar="NAME=VALUE",
         help="set a parameter by its paper symbol (repeatable); "
         "names: " + ", ".join(q.name for q in TABLE) + ", samples_per_band",
+    )
+
+
+def add_results_options(p: argparse.ArgumentParser) -> None:
+    """``--out DIR`` and ``--force`` of a command that fills a results folder
+    (app/fileio.py ResultsFolder: earlier results are refused unless ``--force``)."""
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the earlier results in --out (their files that this run does not write "
+        "again are removed)",
     )
 
 

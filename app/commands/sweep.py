@@ -13,13 +13,12 @@ DIR/pareto.png, and prints the Pareto front.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from app.analysis import ROUNDS  # light: the package's __init__ only
 
 
 def register(sub) -> None:
-    from app.commands.options import add_scene_options
+    from app.commands.options import add_results_options, add_scene_options
 
     p = sub.add_parser(
         "sweep",
@@ -49,13 +48,7 @@ def register(sub) -> None:
         "`aostudio params`: Alchemy's (s, samples_per_band, max_bands, r, sigma, k, ...) apply "
         "to alchemy, vo_* to vo, hbao_* to hbao, the rest (filter_radius, ao_scale, ...) to all",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier results in --out (their files that this run does not write "
-        "again are removed)",
-    )
+    add_results_options(p)
     p.add_argument(
         "--rays",
         type=int,
