@@ -141,11 +141,10 @@ def resolve_camera(
     scene centre by default); else the file's camera 0 or a fit to the bounds. ``fov``
     (degrees, vertical) overrides any of them."""
     if index is not None:
-        if not 0 <= index < len(scene.cameras):
-            n = len(scene.cameras)
-            valid = f"0..{n - 1}" if n else "none: the file has no cameras"
-            raise UsageError(f"--camera {index}: {scene.name} has {n} camera(s) (valid: {valid})")
-        cam = scene.cameras[index]
+        try:  # N is the glTF camera index, whatever cameras before it cannot be used
+            cam = scene.file_camera(index)
+        except LookupError as e:
+            raise UsageError(e.args[0]) from None
     elif look_from is not None:
         target = look_at or tuple((scene.bounds[0] + scene.bounds[1]) / 2)
         cam = clip_planes_for(Camera(look_from, target, fov_y=fov or 45.0), scene.bounds)

@@ -47,21 +47,20 @@ from __future__ import annotations
 import base64
 import binascii
 import hashlib
+import io
 import json
-import logging
 import math
 import re
 import struct
 import warnings
-from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote
 
 import numpy as np
 
 from app.camera import Camera, fit_to_bounds
-from app.interrupts import deferred, shielded
+from app.gltf_data import DataError, GltfData, triangles
 
 __all__ = [
     "AlphaMask",
@@ -87,12 +86,6 @@ _MODE_NAMES = {
     4: "TRIANGLES",
     5: "TRIANGLE_STRIP",
     6: "TRIANGLE_FAN",
-}
-# Primitive modes trimesh 5.x turns into geometry (others it skips silently).
-_TRIMESH_MODES = (0, 1, 4, 5)
-_UNSUPPORTED_REQUIRED = {
-    "EXT_meshopt_compression": "re-export it without meshopt compression",
-    "KHR_mesh_quantization": "re-export it with float positions/normals (no quantization)",
 }
 
 
@@ -141,6 +134,21 @@ class Scene:
     meshes: list[Mesh]
     cameras: list[Camera]
     bounds: np.ndarray  # (2, 3) float64
+    # glTF camera index of each entry of ``cameras`` (None: they are 0, 1, 2, ...), and why
+    # each of the file's other cameras cannot be used (orthographic, on no node, ...).
+    camera_ids: list[int] | None = None
+    camera_refused: dict[int, str] = field(default_factory=dict)
+
+    def file_camera(self, index: int) -> Camera:
+        """The file's camera with glTF index ``index``; LookupError with a one-line reason."""
+        ids = self.camera_ids if self.camera_ids is not None else list(range(len(self.cameras)))
+        if index in ids:
+            return self.cameras[ids.index(index)]
+        if index in self.camera_refused:
+            raise LookupError(f"--camera {index}: {self.camera_refused[index]}")
+        n = len(ids) + len(self.camera_refused)
+        valid = ", ".join(map(str, ids)) if ids else "none: the file has no usable camera"
+        raise LookupError(f"--camera {index}: {self.name} has {n} camera(s) (usable: {valid})")
 
     @property
     def triangle_count(self) -> int:
@@ -232,6 +240,13 @@ def _read_gltf_json(path: Path) -> dict:
 
     try:
         gltf = json.loads(text.decode("utf-8-sig"))
+    except RecursionError as e:
+        raise SceneError(
+            path,
+            f"JSON nested deeper than this reader follows (over {_depth_hint(text)} levels, "
+            "e.g. in 'extras'; a glTF needs a handful)",
+            "remove the deep nesting from the file",
+        ) from e
     except UnicodeDecodeError as e:
         raise SceneError(path, f"not a glTF (not UTF-8 JSON text: {e.reason})") from e
     except json.JSONDecodeError as e:
@@ -246,6 +261,13 @@ def _read_gltf_json(path: Path) -> dict:
     if not version.startswith("2"):
         raise SceneError(path, f"glTF version {version} is not supported", "convert it to 2.0")
     return gltf
+
+
+def _depth_hint(text: bytes) -> int:
+    """A lower bound of the JSON's nesting depth (brackets outside strings ignored as noise)."""
+    a = np.frombuffer(text, dtype=np.uint8)
+    step = (np.isin(a, (91, 123)).astype(np.int64)) - np.isin(a, (93, 125))
+    return int(np.cumsum(step).max()) if len(a) else 0
 
 
 def _local_file(path: Path, uri: str, what: str = "a") -> Path | None:
@@ -308,6 +330,8 @@ def _check_external_files(path: Path, gltf: dict) -> None:
     for i, buf in enumerate(gltf.get("buffers", [])):
         uri = buf.get("uri")
         if uri is None:
+            if _meshopt_fallback(buf):
+                continue  # EXT_meshopt_compression's placeholder: never read
             if path.suffix.lower() != ".glb" or i != 0:
                 raise SceneError(path, f"buffer {i} has no uri")
             continue
@@ -339,12 +363,15 @@ def _check_external_files(path: Path, gltf: dict) -> None:
             SceneWarning,
             stacklevel=3,
         )
-    for ext in gltf.get("extensionsRequired", []) or []:
-        if ext in _UNSUPPORTED_REQUIRED:
-            raise SceneError(
-                path, f"requires unsupported extension {ext}", _UNSUPPORTED_REQUIRED[ext]
-            )
     _check_structure(path, gltf)
+
+
+def _meshopt_fallback(buf) -> bool:
+    ext = (buf.get("extensions") or {}) if isinstance(buf, dict) else {}
+    return any(
+        isinstance(ext.get(k), dict) and ext[k].get("fallback")
+        for k in ("EXT_meshopt_compression", "KHR_meshopt_compression")
+    )
 
 
 def _glb_bin_length(path: Path) -> int | None:
@@ -407,6 +434,8 @@ def _check_structure(path: Path, gltf: dict) -> None:
             continue
         declared.append(length)
         uri = buf.get("uri")
+        if uri is None and _meshopt_fallback(buf):
+            continue
         if uri is None:
             actual = _glb_bin_length(path) if path.suffix.lower() == ".glb" else None
             where = "the GLB's binary chunk"
@@ -480,51 +509,6 @@ def _check_structure(path: Path, gltf: dict) -> None:
             )
 
 
-def _trimesh():
-    """trimesh, imported so that a Ctrl-C during the import is not lost: trimesh catches
-    BaseException around its optional imports, so the interrupt is held until it is done."""
-    import sys
-
-    if "trimesh" not in sys.modules:
-        with deferred():
-            import trimesh  # noqa: F401
-    import trimesh
-
-    return trimesh
-
-
-def _primitive_keys(gltf: dict) -> dict[str, tuple[int, int]]:
-    """trimesh geometry name → (mesh index, primitive index), by replaying trimesh 5.x's naming
-    (``util.unique_name`` per primitive, in file order). Verified by the caller."""
-    unique_name = _trimesh().util.unique_name
-
-    names: dict[str, tuple[int, int]] = {}
-    counts: dict = {}
-    for mi, m in enumerate(gltf.get("meshes", [])):
-        for pi, p in enumerate(m.get("primitives", [])):
-            name = unique_name(m.get("name", "GLTF"), names, counts=counts)
-            if p.get("mode", 4) in _TRIMESH_MODES:
-                names[name] = (mi, pi)
-    return names
-
-
-def _verified_keys(gltf: dict, tm) -> dict[str, tuple[int, int]]:
-    """:func:`_primitive_keys`, checked against the geometry trimesh actually produced
-    (every name present with the primitive's vertex count); {} when they disagree."""
-    keys = _primitive_keys(gltf)
-    accessors = gltf.get("accessors", [])
-    for name, (mi, pi) in keys.items():
-        geom = tm.geometry.get(name)
-        prim = gltf["meshes"][mi]["primitives"][pi]
-        try:
-            count = accessors[prim["attributes"]["POSITION"]]["count"]
-        except (KeyError, IndexError, TypeError):
-            return {}
-        if geom is None or len(getattr(geom, "vertices", ())) != count:
-            return {}
-    return keys
-
-
 def _quat_matrix(q) -> np.ndarray:
     x, y, z, w = (float(c) for c in q)
     n = math.sqrt(x * x + y * y + z * z + w * w)
@@ -550,13 +534,96 @@ def _node_local_matrix(node: dict) -> np.ndarray:
     return m
 
 
+def _index_ok(value, length: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < length
+
+
+def _check_graph(path: Path, gltf: dict) -> None:
+    """The indices that tie the file together: the scene, its nodes, their children (a tree:
+    one parent each, no cycle), meshes, cameras, skins, and the accessors primitives name.
+    One line naming the entry and the field, instead of an IndexError or a silent skip."""
+    counts = {
+        k: len(gltf.get(k) or [])
+        for k in ("scenes", "nodes", "meshes", "cameras", "skins", "accessors", "materials")
+    }
+    for k in counts:
+        if not isinstance(gltf.get(k, []), list):
+            raise SceneError(path, f"'{k}' is not a list")
+
+    def bad(where: str, field: str, value, kind: str) -> SceneError:
+        n = counts[kind]
+        valid = f"0..{n - 1}" if n else "none"
+        return SceneError(
+            path,
+            f"{where} '{field}' is {value!r}, but the file has {n} {kind} (valid: {valid})",
+            "check the file with the Khronos glTF-Validator",
+        )
+
+    if "scene" in gltf and not _index_ok(gltf["scene"], counts["scenes"]):
+        raise bad("the file's", "scene", gltf["scene"], "scenes")
+    for si, sc in enumerate(gltf.get("scenes") or []):
+        for r in (sc or {}).get("nodes", []) if isinstance(sc, dict) else []:
+            if not _index_ok(r, counts["nodes"]):
+                raise bad(f"scene {si}", "nodes", r, "nodes")
+    parent: dict[int, int] = {}
+    for ni, node in enumerate(gltf.get("nodes") or []):
+        if not isinstance(node, dict):
+            raise SceneError(path, f"node {ni} is not an object")
+        for c in node.get("children", []) or []:
+            if not _index_ok(c, counts["nodes"]):
+                raise bad(f"node {ni}", "children", c, "nodes")
+            if c in parent or c == ni:
+                raise SceneError(
+                    path,
+                    f"node {c} is a child of node {parent.get(c, ni)} and of node {ni} (the "
+                    "nodes must form trees: one parent each, no cycle)",
+                    "check the file with the Khronos glTF-Validator",
+                )
+            parent[c] = ni
+        for key, kind in (("mesh", "meshes"), ("camera", "cameras"), ("skin", "skins")):
+            if key in node and not _index_ok(node[key], counts[kind]):
+                raise bad(f"node {ni}", key, node[key], kind)
+    for start in parent:  # a cycle: every node of it has a parent, so walk up from each
+        seen, n = set(), start
+        while n in parent:
+            if n in seen:
+                raise SceneError(
+                    path,
+                    f"node {n} is its own ancestor (a cycle in 'children')",
+                    "check the file with the Khronos glTF-Validator",
+                )
+            seen.add(n)
+            n = parent[n]
+    for ki, skin in enumerate(gltf.get("skins") or []):
+        for j in (skin or {}).get("joints", []):
+            if not _index_ok(j, counts["nodes"]):
+                raise bad(f"skin {ki}", "joints", j, "nodes")
+        if "inverseBindMatrices" in skin and not _index_ok(
+            skin["inverseBindMatrices"], counts["accessors"]
+        ):
+            raise bad(f"skin {ki}", "inverseBindMatrices", skin["inverseBindMatrices"], "accessors")
+    for mi, m in enumerate(gltf.get("meshes") or []):
+        for pi, p in enumerate((m or {}).get("primitives", [])):
+            where = f"mesh {mi} primitive {pi}"
+            attrs = list((p.get("attributes") or {}).items())
+            for t in p.get("targets", []) or []:
+                attrs += [(f"targets.{k}", v) for k, v in t.items()]
+            if "indices" in p:
+                attrs.append(("indices", p["indices"]))
+            for name, acc in attrs:
+                if not _index_ok(acc, counts["accessors"]):
+                    raise bad(where, name, acc, "accessors")
+            if "material" in p and not _index_ok(p["material"], counts["materials"]):
+                raise bad(where, "material", p["material"], "materials")
+
+
 def _node_world_matrices(gltf: dict) -> dict[int, np.ndarray]:
-    """World matrix of every node reachable from the default scene's roots (first visit wins)."""
+    """World matrix of every node reachable from the default scene's roots, in depth-first
+    file order (the graph was checked to be a forest by :func:`_check_graph`)."""
     nodes = gltf.get("nodes", [])
     scenes = gltf.get("scenes", [])
     if scenes:
-        scene = scenes[gltf.get("scene", 0)] if gltf.get("scene", 0) < len(scenes) else scenes[0]
-        roots = scene.get("nodes", [])
+        roots = scenes[gltf.get("scene", 0)].get("nodes", [])
     else:  # no scenes: every node that is nobody's child is a root
         children = {c for n in nodes for c in n.get("children", [])}
         roots = [i for i in range(len(nodes)) if i not in children]
@@ -564,7 +631,7 @@ def _node_world_matrices(gltf: dict) -> dict[int, np.ndarray]:
     stack = [(r, np.eye(4)) for r in reversed(roots)]
     while stack:
         idx, parent = stack.pop()
-        if idx in world or not (0 <= idx < len(nodes)):
+        if idx in world:
             continue
         with np.errstate(over="ignore", invalid="ignore"):
             m = parent @ _node_local_matrix(nodes[idx])
@@ -573,51 +640,73 @@ def _node_world_matrices(gltf: dict) -> dict[int, np.ndarray]:
     return world
 
 
+def _any_node_world(gltf: dict, world: dict[int, np.ndarray], ni: int) -> np.ndarray:
+    """World matrix of node ``ni`` even outside the scene (a skin's joints may be)."""
+    nodes = gltf["nodes"]
+    parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    chain: list[int] = []
+    n: int | None = ni
+    while n is not None and n not in world:
+        chain.append(n)
+        n = parent.get(n)
+    m = world[n] if n is not None else np.eye(4)
+    for k in reversed(chain):
+        m = m @ _node_local_matrix(nodes[k])
+    return m
+
+
 def _parse_cameras(
-    path: Path, gltf: dict, world: dict[int, np.ndarray], centre: np.ndarray, diagonal: float
-) -> list[Camera]:
+    path: Path,
+    gltf: dict,
+    world: dict[int, np.ndarray],
+    centre: np.ndarray,
+    diagonal: float,
+    notes: _Notes,
+) -> tuple[list[Camera], list[int], dict[int, str]]:
+    """The file's cameras in glTF camera-index order, each placed by the first node (in file
+    order) that uses it: (cameras, their glTF indices, {index: why it cannot be used})."""
     cams = gltf.get("cameras", [])
     nodes = gltf.get("nodes", [])
-    result = []
+    placed: dict[int, int] = {}
     for ni in sorted(world):
+        ci = nodes[ni].get("camera")
+        if ci is not None and ci not in placed:
+            placed[ci] = ni
+    result, ids, refused = [], [], {}
+    for ci, cam in enumerate(cams):
+        label = (cam or {}).get("name") or f"camera{ci}"
+        if ci not in placed:
+            refused[ci] = f"camera {ci} ('{label}') is not on any node of the scene"
+            continue
+        ni = placed[ci]
         node = nodes[ni]
-        if "camera" not in node:
-            continue
-        try:
-            cam = cams[node["camera"]]
-        except (IndexError, TypeError):
-            warnings.warn(
-                f"{path}: node {ni} names a missing camera; skipped", SceneWarning, stacklevel=4
+        label = cam.get("name") or node.get("name") or f"camera{ci}"
+        kind = cam.get("type")
+        if kind == "orthographic":
+            refused[ci] = (
+                f"camera {ci} ('{label}') is orthographic; only perspective cameras render"
             )
+            notes.feature(f"orthographic camera {ci} ('{label}', --camera {ci} is refused)")
             continue
-        label = cam.get("name") or node.get("name") or f"camera{node['camera']}"
-        if cam.get("type") != "perspective" or "perspective" not in cam:
-            warnings.warn(
-                f"{path}: camera '{label}' is {cam.get('type', 'untyped')}, only perspective "
-                "cameras are supported; skipped",
-                SceneWarning,
-                stacklevel=4,
+        if kind != "perspective" or not isinstance(cam.get("perspective"), dict):
+            raise SceneError(
+                path,
+                f"camera {ci} ('{label}'): type {kind!r} without a '{kind}' object",
+                "check the file with the Khronos glTF-Validator",
             )
-            continue
         persp = cam["perspective"]
         yfov = float(persp.get("yfov", float("nan")))
         if not (0.0 < yfov < math.pi):
-            warnings.warn(
-                f"{path}: camera '{label}' has invalid yfov {yfov}; skipped",
-                SceneWarning,
-                stacklevel=4,
-            )
+            refused[ci] = f"camera {ci} ('{label}') has invalid yfov {yfov}"
+            notes.line(f"camera '{label}' has invalid yfov {yfov}; skipped")
             continue
         m = world[ni]
         pos = m[:3, 3]
         back, up = m[:3, 2], m[:3, 1]
         nb, nu = np.linalg.norm(back), np.linalg.norm(up)
         if not (np.isfinite(pos).all() and nb > 0 and nu > 0 and np.isfinite([nb, nu]).all()):
-            warnings.warn(
-                f"{path}: camera '{label}' has a degenerate transform; skipped",
-                SceneWarning,
-                stacklevel=4,
-            )
+            refused[ci] = f"camera {ci} ('{label}') has a degenerate transform"
+            notes.line(f"camera '{label}' has a degenerate transform; skipped")
             continue
         fwd = -back / nb
         depth = float(np.dot(centre - pos, fwd))
@@ -640,63 +729,333 @@ def _parse_cameras(
                 name=str(label),
             )
         )
-    return result
+        ids.append(ci)
+    return result, ids, refused
 
 
 # --------------------------------------------------------------------------------------------
-# trimesh
+# What the loader tells the user: once per file
 # --------------------------------------------------------------------------------------------
 
 
-class _Collect(logging.Handler):
+class _Notes:
+    """Warnings of one load, emitted together at its end: each distinct line once, the
+    per-primitive ones folded into one line with a count, the features not applied in one."""
+
     def __init__(self):
-        super().__init__(level=logging.WARNING)
-        self.records: list[logging.LogRecord] = []
+        self.lines: list[str] = []
+        self.per_prim: dict[str, list[tuple[str, int]]] = {}
+        self.features: list[str] = []
 
-    def emit(self, record: logging.LogRecord) -> None:
-        self.records.append(record)
+    def line(self, text: str) -> None:
+        if text not in self.lines:
+            self.lines.append(text)
+
+    def prim(self, what: str, label: str, n: int = 1) -> None:
+        """``what`` with ``{n}`` for the count, e.g. "dropped {n} triangles with NaN"."""
+        self.per_prim.setdefault(what, []).append((label, n))
+
+    def feature(self, text: str) -> None:
+        if text not in self.features:
+            self.features.append(text)
+
+    def emit(self, path: Path) -> None:
+        out = list(self.lines)
+        for what, hits in self.per_prim.items():
+            total = sum(n for _, n in hits)
+            if len(hits) == 1:
+                out.append(f"mesh '{hits[0][0]}': {what.format(n=total)}")
+            else:
+                names = ", ".join(f"'{label}'" for label, _ in hits[:3])
+                more = f" and {len(hits) - 3} more" if len(hits) > 3 else ""
+                out.append(f"{what.format(n=total)} in {len(hits)} primitives ({names}{more})")
+        if self.features:
+            out.append("not applied (AO does not model them): " + ", ".join(self.features))
+        for text in out:
+            warnings.warn(f"{path}: {text}", SceneWarning, stacklevel=3)
 
 
-@contextmanager
-def _quiet_trimesh():
-    """Keep trimesh's logger off the console during a load; yields the collected records."""
-    logger = logging.getLogger("trimesh")
-    saved = logger.handlers[:], logger.propagate
-    collect = _Collect()
-    logger.handlers = [collect]
-    logger.propagate = False
-    try:
-        yield collect.records
-    finally:
-        logger.handlers, logger.propagate = saved
+# Extensions this loader applies, or that only concern what AO never reads (lights, materials'
+# shading, texture formats of textures that are not alpha masks) and are named when used.
+_APPLIED = {
+    "KHR_draco_mesh_compression",
+    "EXT_meshopt_compression",
+    "KHR_meshopt_compression",
+    "KHR_mesh_quantization",
+    "EXT_mesh_gpu_instancing",
+    "KHR_texture_transform",
+    "EXT_texture_webp",
+}
+_HARMLESS_PREFIXES = (
+    "KHR_materials_",
+    "KHR_texture_",
+    "EXT_texture_",
+    "KHR_lights_",
+    "EXT_lights_",
+)
 
 
-def _trimesh_load(path: Path):
-    trimesh = _trimesh()
-
-    with _quiet_trimesh() as records:
-        try:
-            with shielded():  # its loaders catch BaseException too: keep Ctrl-C working
-                tm = trimesh.load(str(path), force="scene", process=False)
-        except SceneError:
-            raise
-        except Exception as e:  # trimesh raises anything from KeyError to AssertionError
-            detail = str(e) or type(e).__name__
+def _check_extensions(path: Path, gltf: dict, notes: _Notes) -> None:
+    for ext in gltf.get("extensionsRequired", []) or []:
+        if ext not in _APPLIED and not str(ext).startswith(_HARMLESS_PREFIXES):
             raise SceneError(
                 path,
-                f"trimesh could not load it ({type(e).__name__}: {detail})",
-                "check the file with the Khronos glTF-Validator",
-            ) from e
-    messages = [rec.getMessage() for rec in records]
-    if any("didn't decode" in m for m in messages):
+                f"requires extension {ext}, which this loader does not implement",
+                "re-export the file without it",
+            )
+    for ext in gltf.get("extensionsUsed", []) or []:
+        if ext not in _APPLIED:
+            notes.feature(str(ext))
+    anims = len(gltf.get("animations") or [])
+    if anims:
+        notes.feature(f"{anims} animation{'s' if anims > 1 else ''} (the rest pose is drawn)")
+    blend = sum(
+        1
+        for m in gltf.get("materials") or []
+        if isinstance(m, dict) and m.get("alphaMode") == "BLEND"
+    )
+    if blend:
+        notes.feature(f"BLEND alpha on {blend} material{'s' if blend > 1 else ''} (drawn opaque)")
+
+
+# --------------------------------------------------------------------------------------------
+# Primitives → local-frame triangles (decoded by app.gltf_data)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Prepared:
+    """One glTF primitive in its local frame, float64/int64, bad triangles already dropped."""
+
+    positions: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None  # from the file, unvalidated
+    uv: np.ndarray | None
+    alpha: AlphaMask | None
+    double_sided: bool
+    nonfinite: int = 0  # triangles dropped for NaN/Inf positions
+    joints: np.ndarray | None = None  # (N, 4k) int, for a skinned node
+    weights: np.ndarray | None = None  # (N, 4k) float
+
+
+def _decode_primitive(data: GltfData, prim: dict, morph: tuple[float, ...], need: set[str]):
+    """{attribute: (N, c) float64} for POSITION, NORMAL and ``need``, morph targets applied,
+    and the (M, 3) triangles."""
+    attrs = prim.get("attributes") or {}
+    draco = (prim.get("extensions") or {}).get("KHR_draco_mesh_compression")
+    decoded: dict[str, np.ndarray] = {}
+    faces = None
+    if isinstance(draco, dict):
+        decoded, faces = data.draco(draco, attrs)
+
+    def attr(name: str, as_float: bool = True) -> np.ndarray | None:
+        if name in decoded:
+            return decoded[name]
+        return data.accessor(attrs[name], as_float) if name in attrs else None
+
+    out = {"POSITION": attr("POSITION")[:, :3], "NORMAL": attr("NORMAL")}
+    if out["NORMAL"] is not None:
+        out["NORMAL"] = out["NORMAL"][:, :3]
+    for name in need:
+        out[name] = attr(name, as_float=not name.startswith("JOINTS_"))
+    for target, w in zip(prim.get("targets") or [], morph, strict=False):
+        if not w:
+            continue
+        for name in ("POSITION", "NORMAL"):
+            if name in target and out[name] is not None:
+                out[name] = out[name] + w * data.accessor(target[name])[:, :3]
+    if faces is None:
+        ind = data.accessor(prim["indices"], as_float=False)[:, 0] if "indices" in prim else None
+        faces = triangles(prim.get("mode", 4), ind, len(out["POSITION"]))
+    return out, faces
+
+
+def _image_bytes(path: Path, gltf: dict, data: GltfData, idx: int) -> tuple[bytes, str]:
+    img = gltf["images"][idx]
+    if "bufferView" in img:
+        return bytes(data.view(img["bufferView"])), img.get("mimeType", "")
+    uri = img["uri"]
+    if uri.startswith("data:"):
+        head, _, payload = uri.partition(",")
+        blob = base64.b64decode(payload) if ";base64" in head else unquote(payload).encode()
+        return blob, head[5:].split(";")[0]
+    return _local_file(path, uri, f"image {idx}").read_bytes(), img.get("mimeType", "")
+
+
+def _mask_texture(path, gltf, data, idx, label, mat_index, cache, notes) -> np.ndarray | None:
+    """(h, w) alpha of image ``idx`` (decoded once per file), None without an alpha channel
+    or when it is KTX2 (no decoder here: the cutoff then sees baseColorFactor only)."""
+    if idx in cache:
+        return cache[idx]
+    from PIL import Image
+
+    blob, mime = _image_bytes(path, gltf, data, idx)
+    if mime == "image/ktx2" or blob[:8] == b"\xabKTX 20\xbb":
+        notes.feature(
+            f"KHR_texture_basisu alpha mask of material {mat_index} (no KTX2 decoder: its "
+            "cutoff tests baseColorFactor only)"
+        )
+        cache[idx] = None
+        return None
+    try:
+        with Image.open(io.BytesIO(blob)) as im:
+            im.load()
+            cache[idx] = _alpha_channel(im)
+    except Exception as e:  # Pillow raises many kinds on a broken image
         raise SceneError(
             path,
-            "compressed geometry could not be decoded (trimesh: " + "; ".join(messages) + ")",
-            "pip install DracoPy, or re-export it without mesh compression",
+            f"mesh '{label}': cannot decode its alpha texture (image {idx}: "
+            f"{type(e).__name__}: {e})",
+            "store it as PNG",
+        ) from e
+    return cache[idx]
+
+
+def _prepare(path, gltf, data, key, label, alphas, notes, skinned: bool) -> _Prepared:
+    mi, pi, morph = key
+    prim = gltf["meshes"][mi]["primitives"][pi]
+    mat_index = prim.get("material")
+    info = gltf["materials"][mat_index] if mat_index is not None else {}
+    pbr = info.get("pbrMetallicRoughness") or {}
+    mode = info.get("alphaMode", "OPAQUE")
+    tex_info = pbr.get("baseColorTexture") if mode == "MASK" else None
+    image = _image_index(gltf, tex_info)
+    uv_name = f"TEXCOORD_{int(tex_info.get('texCoord', 0))}" if image is not None else None
+    attrs = prim.get("attributes") or {}
+    need = set()
+    if uv_name is not None and uv_name in attrs:
+        need.add(uv_name)
+    if skinned:
+        need |= {a for a in attrs if a.startswith(("JOINTS_", "WEIGHTS_"))}
+    arrays, faces = _decode_primitive(data, prim, morph, need)
+    positions, normals = arrays["POSITION"], arrays["NORMAL"]
+    if normals is not None and normals.shape != positions.shape:
+        normals = None
+
+    n = len(positions)
+    bad_v = ~np.isfinite(positions).all(axis=1)
+    n_nan = 0
+    bad_f = ((faces < 0) | (faces >= n)).any(axis=1)
+    n_range = int(bad_f.sum())
+    keep = None
+    if bad_f.any() or bad_v.any():
+        if bad_v.any():
+            bad_f |= bad_v[np.clip(faces, 0, max(n - 1, 0))].any(axis=1)
+        n_nan = int(bad_f.sum()) - n_range
+        if n_nan and n_nan < len(faces):  # all of them: the caller says so (skip or error)
+            notes.prim("dropped {n} triangles with non-finite positions", label, n_nan)
+        if n_range:
+            notes.prim("dropped {n} triangles with out-of-range indices", label, n_range)
+        faces = faces[~bad_f]
+        keep = ~bad_v
+        remap = np.cumsum(keep) - 1
+        faces = remap[faces]
+        positions = positions[keep]
+        normals = normals[keep] if normals is not None else None
+
+    def kept(a):
+        return a[keep] if a is not None and keep is not None else a
+
+    alpha, uv = None, None
+    if mode == "MASK":
+        factor = float((pbr.get("baseColorFactor") or (1.0, 1.0, 1.0, 1.0))[3])
+        cutoff = float(info.get("alphaCutoff", 0.5))
+        texture = None
+        if image is not None:
+            texture = _mask_texture(path, gltf, data, image, label, mat_index, alphas, notes)
+        if texture is not None:
+            if uv_name not in arrays or arrays[uv_name] is None:
+                notes.prim(f"MASK texture without {uv_name}; treated as opaque", label)
+                texture, mode = None, "OPAQUE"
+            else:
+                uv = _texture_transform(arrays[uv_name][:, :2].copy(), tex_info)
+                uv = kept(uv)
+        if mode == "MASK":
+            alpha = AlphaMask(texture=texture, factor=factor, cutoff=cutoff)
+    joints = weights = None
+    if skinned and "JOINTS_0" in arrays and "WEIGHTS_0" in arrays:
+        sets = sorted(
+            a[7:] for a in arrays if a.startswith("JOINTS_") and f"WEIGHTS_{a[7:]}" in arrays
         )
-    for msg in messages:
-        warnings.warn(f"{path}: trimesh: {msg}", SceneWarning, stacklevel=3)
-    return tm
+        joints = kept(np.concatenate([arrays[f"JOINTS_{s}"][:, :4] for s in sets], axis=1))
+        weights = kept(np.concatenate([arrays[f"WEIGHTS_{s}"][:, :4] for s in sets], axis=1))
+    return _Prepared(
+        positions,
+        faces,
+        normals,
+        uv,
+        alpha,
+        bool(info.get("doubleSided", False)),
+        n_nan,
+        joints,
+        weights,
+    )
+
+
+def _skin_pose(path, gltf, data, world, skin_index, prep: _Prepared, node_world) -> _Prepared:
+    """The primitive posed by its skin: each vertex by Σ w·(joint's world · inverse bind), the
+    mesh node's own transform ignored (glTF 2.0 §3.7.3), normals by the inverse-transpose."""
+    skin = gltf["skins"][skin_index]
+    joints = skin.get("joints") or []
+    jm = np.stack([_any_node_world(gltf, world, j) for j in joints]) if joints else np.eye(4)[None]
+    if "inverseBindMatrices" in skin:
+        ibm = data.accessor(skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
+        if len(ibm) < len(jm):
+            raise SceneError(path, f"skin {skin_index}: fewer inverseBindMatrices than joints")
+        jm = jm @ ibm[: len(jm)]
+    j, w = prep.joints, prep.weights
+    if j.min(initial=0) < 0 or j.max(initial=0) >= len(jm):
+        raise SceneError(path, f"skin {skin_index}: a JOINTS_n value is past its {len(jm)} joints")
+    total = w.sum(axis=1)
+    ok = total > 0
+    w = np.where(ok[:, None], w / np.where(ok, total, 1.0)[:, None], 0.0)
+    mats = np.einsum("vk,vkij->vij", w, jm[j])
+    mats[~ok] = node_world  # no weights: the node's own transform
+    p = np.einsum("vij,vj->vi", mats[:, :3, :3], prep.positions) + mats[:, :3, 3]
+    normals = prep.normals
+    if normals is not None:
+        with np.errstate(all="ignore"):
+            inv_t = np.linalg.pinv(mats[:, :3, :3]).transpose(0, 2, 1)
+        normals = np.einsum("vij,vj->vi", inv_t, normals)
+    return _Prepared(p, prep.faces, normals, prep.uv, prep.alpha, prep.double_sided, prep.nonfinite)
+
+
+def _instance_matrices(data: GltfData, node: dict) -> np.ndarray | None:
+    """(n, 4, 4) local matrices of ``EXT_mesh_gpu_instancing`` (T·R·S per instance)."""
+    ext = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing")
+    if not isinstance(ext, dict):
+        return None
+    attrs = ext.get("attributes") or {}
+    arrays = {
+        k: data.accessor(v) for k, v in attrs.items() if k in ("TRANSLATION", "ROTATION", "SCALE")
+    }
+    if not arrays:
+        return None
+    n = min(len(a) for a in arrays.values())
+    t = arrays.get("TRANSLATION", np.zeros((n, 3)))[:n]
+    q = arrays.get("ROTATION", np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))[:n]
+    s = arrays.get("SCALE", np.ones((n, 3)))[:n]
+    m = np.tile(np.eye(4), (n, 1, 1))
+    for i in range(n):
+        m[i, :3, :3] = _quat_matrix(q[i]) * s[i]
+    m[:, :3, 3] = t
+    return m
+
+
+def _concat(meshes: list[Mesh], name: str) -> Mesh:
+    offsets = np.cumsum([0] + [len(m.positions) for m in meshes[:-1]])
+    first = meshes[0]
+    return Mesh(
+        name=name,
+        positions=np.concatenate([m.positions for m in meshes]),
+        normals=np.concatenate([m.normals for m in meshes]),
+        indices=np.concatenate(
+            [m.indices + np.uint32(o) for m, o in zip(meshes, offsets, strict=True)]
+        ),
+        uv=np.concatenate([m.uv for m in meshes]) if first.uv is not None else None,
+        alpha=first.alpha,
+        double_sided=first.double_sided,
+    )
 
 
 def _alpha_channel(img) -> np.ndarray | None:
@@ -722,139 +1081,6 @@ def _texture_transform(uv: np.ndarray, info: dict) -> np.ndarray:
     c, s = math.cos(r), math.sin(r)
     su, sv = uv[:, 0] * sx, uv[:, 1] * sy
     return np.stack([c * su + s * sv + ox, -s * su + c * sv + oy], axis=1)
-
-
-@dataclass
-class _Prepared:
-    """One glTF primitive in its local frame, float64/int64, bad triangles already dropped."""
-
-    positions: np.ndarray
-    faces: np.ndarray
-    normals: np.ndarray | None  # from the file, unvalidated
-    uv: np.ndarray | None
-    alpha: AlphaMask | None
-    double_sided: bool
-    nonfinite: int = 0  # triangles dropped for NaN/Inf positions
-
-
-def _material_info(gltf: dict, key: tuple[int, int] | None) -> dict | None:
-    if key is None:
-        return None
-    try:
-        prim = gltf["meshes"][key[0]]["primitives"][key[1]]
-        return gltf["materials"][prim["material"]] if "material" in prim else {}
-    except (KeyError, IndexError, TypeError):
-        return None
-
-
-def _prepare(path: Path, gltf: dict, geom, key: tuple[int, int] | None, label: str, alphas):
-    positions = np.asarray(geom.vertices, dtype=np.float64)
-    faces = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
-    # trimesh keeps the file's NORMAL accessor only in its cache (reading
-    # ``geom.vertex_normals`` would silently compute new ones when it is absent).
-    normals = None
-    if "vertex_normals" in geom._cache:
-        normals = np.asarray(geom._cache["vertex_normals"], dtype=np.float64)
-        if normals.shape != positions.shape:
-            normals = None
-
-    n = len(positions)
-    bad_v = ~np.isfinite(positions).all(axis=1)
-    n_nan = 0
-    bad_f = ((faces < 0) | (faces >= n)).any(axis=1)
-    n_range = int(bad_f.sum())
-    if bad_v.any():
-        bad_f |= bad_v[np.clip(faces, 0, max(n - 1, 0))].any(axis=1)
-    if bad_f.any() or bad_v.any():
-        n_nan = int(bad_f.sum()) - n_range
-        if n_nan and n_nan < len(faces):  # all of them: the caller says so (skip or error)
-            warnings.warn(
-                f"{path}: mesh '{label}': dropped {n_nan} triangles with non-finite positions",
-                SceneWarning,
-                stacklevel=5,
-            )
-        if n_range:
-            warnings.warn(
-                f"{path}: mesh '{label}': dropped {n_range} triangles with out-of-range indices",
-                SceneWarning,
-                stacklevel=5,
-            )
-        faces = faces[~bad_f]
-        keep = ~bad_v
-        remap = np.cumsum(keep) - 1
-        faces = remap[faces]
-        positions = positions[keep]
-        normals = normals[keep] if normals is not None else None
-    else:
-        keep = None
-
-    mat = getattr(getattr(geom, "visual", None), "material", None)
-    info = _material_info(gltf, key)
-    if info is not None:
-        pbr = info.get("pbrMetallicRoughness") or {}
-        mode = info.get("alphaMode", "OPAQUE")
-        double_sided = bool(info.get("doubleSided", False))
-        factor = float((pbr.get("baseColorFactor") or (1.0, 1.0, 1.0, 1.0))[3])
-        cutoff = float(info.get("alphaCutoff", 0.5))
-        tex_info = pbr.get("baseColorTexture")
-    else:  # fall back to trimesh's material (baseColorFactor is quantised to uint8 there)
-        mode = getattr(mat, "alphaMode", None) or "OPAQUE"
-        double_sided = bool(getattr(mat, "doubleSided", False))
-        bcf = getattr(mat, "baseColorFactor", None)
-        factor = float(bcf[3]) / 255.0 if bcf is not None and len(bcf) > 3 else 1.0
-        cut = getattr(mat, "alphaCutoff", None)
-        cutoff = float(cut) if cut is not None else 0.5
-        tex_info = {"index": 0} if getattr(mat, "baseColorTexture", None) is not None else None
-
-    alpha, uv = None, None
-    if mode == "MASK":
-        texture = None
-        if tex_info is not None:
-            img = getattr(mat, "baseColorTexture", None)
-            if img is None:
-                raise SceneError(
-                    path,
-                    f"mesh '{label}': the MASK material's baseColorTexture could not be decoded",
-                    "store it as PNG",
-                )
-            if id(img) not in alphas:
-                try:
-                    alphas[id(img)] = _alpha_channel(img)
-                except Exception as e:
-                    raise SceneError(
-                        path,
-                        f"mesh '{label}': cannot decode its alpha texture "
-                        f"({type(e).__name__}: {e})",
-                        "store it as PNG",
-                    ) from e
-            texture = alphas[id(img)]
-        if texture is not None:
-            tm_uv = getattr(geom.visual, "uv", None)
-            if tex_info.get("texCoord", 0) != 0:
-                warnings.warn(
-                    f"{path}: mesh '{label}': mask uses TEXCOORD_"
-                    f"{tex_info.get('texCoord')}, only TEXCOORD_0 is read; treated "
-                    "as opaque",
-                    SceneWarning,
-                    stacklevel=5,
-                )
-                texture, mode = None, "OPAQUE"
-            elif tm_uv is None or len(tm_uv) != n:
-                warnings.warn(
-                    f"{path}: mesh '{label}': MASK texture without TEXCOORD_0; treated as opaque",
-                    SceneWarning,
-                    stacklevel=5,
-                )
-                texture, mode = None, "OPAQUE"
-            else:
-                uv = np.asarray(tm_uv, dtype=np.float64)[:, :2].copy()
-                uv[:, 1] = 1.0 - uv[:, 1]  # undo trimesh's flip: back to glTF (v down)
-                uv = _texture_transform(uv, tex_info)
-                if keep is not None:
-                    uv = uv[keep]
-        if mode == "MASK":
-            alpha = AlphaMask(texture=texture, factor=factor, cutoff=cutoff)
-    return _Prepared(positions, faces, normals, uv, alpha, double_sided, n_nan)
 
 
 def _world_mesh(path: Path, prep: _Prepared, matrix: np.ndarray, name: str) -> Mesh:
@@ -953,126 +1179,122 @@ def load_scene(path: str | Path) -> Scene:
     """Load a .gltf/.glb into a world-space :class:`Scene`.
 
     Raises :class:`SceneError` ("<path>: <reason>[; <fix>]") when the file cannot be used;
-    repairs and skips are reported as :class:`SceneWarning`."""
+    repairs, skips and the features not applied are reported as :class:`SceneWarning`, each
+    once per file."""
     path = Path(path)
     gltf = _read_gltf_json(path)
+    notes = _Notes()
     try:
         _check_external_files(path, gltf)
-        tm = _trimesh_load(path)
-        return _build_scene(path, gltf, tm)
+        _check_graph(path, gltf)
+        _check_extensions(path, gltf, notes)
+        scene = _build_scene(path, gltf, notes)
     except SceneError:
         raise
+    except DataError as e:
+        raise SceneError(path, str(e), "check the file with the Khronos glTF-Validator") from e
+    except ImportError as e:  # a decoder dependency missing from this install
+        raise SceneError(
+            path,
+            f"compressed geometry needs the module {e.name!r}, which is not installed",
+            f"pip install {'DracoPy' if e.name == 'DracoPy' else e.name}",
+        ) from e
     except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
-        # A structurally broken file (wrong types, dangling indices) that got past trimesh.
+        # A structurally broken file (wrong types, dangling indices) that got past the checks.
         raise SceneError(
             path,
             f"malformed glTF ({type(e).__name__}: {e})",
             "check the file with the Khronos glTF-Validator",
         ) from e
+    notes.emit(path)
+    return scene
 
 
-def _build_scene(path: Path, gltf: dict, tm) -> Scene:
-    trimesh = _trimesh()
+_SURFACE_MODES = (4, 5, 6)
 
-    for mi, m in enumerate(gltf.get("meshes", [])):
-        for p in m.get("primitives", []):
-            mode = p.get("mode", 4)
-            if mode not in _TRIMESH_MODES + (2, 3):  # loops/strips of lines are not surfaces
-                warnings.warn(
-                    f"{path}: mesh '{m.get('name', mi)}': {_MODE_NAMES.get(mode, mode)} "
-                    "primitive not supported; skipped",
-                    SceneWarning,
-                    stacklevel=3,
-                )
 
-    keys = _verified_keys(gltf, tm)
+def _build_scene(path: Path, gltf: dict, notes: _Notes) -> Scene:
+    data = GltfData(path, gltf)
     world = _node_world_matrices(gltf)
-    prepared: dict[str, _Prepared] = {}
+    nodes = gltf.get("nodes", [])
+    mesh_defs = gltf.get("meshes", [])
+    prepared: dict[tuple, _Prepared | None] = {}
     alphas: dict[int, np.ndarray | None] = {}
-
-    def prepared_for(gname: str) -> _Prepared | None:
-        geom = tm.geometry.get(gname)
-        if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
-            return None
-        if gname not in prepared:
-            prepared[gname] = _prepare(path, gltf, geom, keys.get(gname), gname, alphas)
-        return prepared[gname] if len(prepared[gname].faces) else None
-
-    instances: list[tuple[str, np.ndarray, str]] = []  # (mesh name, world matrix, geometry)
-    if keys:
-        # Our own walk of the node tree, in depth-first file order. trimesh's graph drops the
-        # first camera node together with any mesh on it and disconnects that node's children.
-        by_prim = {v: k for k, v in keys.items()}
-        nodes = gltf.get("nodes", [])
-        used: dict[str, int] = {}
-        for ni, matrix in world.items():
-            node = nodes[ni]
-            if "mesh" not in node:
+    meshes: list[Mesh] = []
+    used: dict[str, int] = {}
+    skipped_modes: dict[str, int] = {}
+    for ni, matrix in world.items():
+        node = nodes[ni]
+        if "mesh" not in node:
+            continue
+        if not np.isfinite(matrix).all():
+            raise SceneError(
+                path,
+                f"node '{node.get('name', ni)}' has a non-finite transform (NaN or Inf in "
+                "its matrix, translation, rotation or scale, or a parent's, or their "
+                "product overflows)",
+                "fix the node's transform",
+            )
+        mi = node["mesh"]
+        mdef = mesh_defs[mi]
+        prims = mdef.get("primitives", [])
+        base = node.get("name") or mdef.get("name") or f"node{ni}"
+        weights = tuple(float(w) for w in (node.get("weights") or mdef.get("weights") or ()))
+        skinned = "skin" in node
+        instances = _instance_matrices(data, node)
+        for pi, prim in enumerate(prims):
+            mode = prim.get("mode", 4)
+            if mode not in _SURFACE_MODES:
+                name = _MODE_NAMES.get(mode, str(mode))
+                skipped_modes[name] = skipped_modes.get(name, 0) + 1
                 continue
-            if not np.isfinite(matrix).all():
-                raise SceneError(
-                    path,
-                    f"node '{node.get('name', ni)}' has a non-finite transform (NaN or Inf in "
-                    "its matrix, translation, rotation or scale, or a parent's, or their "
-                    "product overflows)",
-                    "fix the node's transform",
-                )
-            mi = node["mesh"]
-            if not (isinstance(mi, int) and 0 <= mi < len(gltf.get("meshes", []))):
+            if "POSITION" not in (prim.get("attributes") or {}):
+                notes.prim("a primitive without POSITION; skipped", base)
                 continue
-            prims = gltf["meshes"][mi].get("primitives", [])
-            base = node.get("name") or gltf["meshes"][mi].get("name") or f"node{ni}"
-            for pi in range(len(prims)):
-                gname = by_prim.get((mi, pi))
-                if gname is None:
-                    continue
-                label = base if len(prims) == 1 else f"{base}[{pi}]"
-                used[label] = used.get(label, 0) + 1
-                if used[label] > 1:
-                    label = f"{label}#{used[label]}"
-                instances.append((label, matrix, gname))
-    else:
-        # Fallback (a trimesh whose geometry naming we could not replay): trimesh's graph.
-        for node in tm.graph.nodes_geometry:
-            try:
-                matrix, gname = tm.graph[node]
-            except Exception as e:
-                warnings.warn(
-                    f"{path}: node '{node}' skipped, trimesh has no transform for it ({e})",
-                    SceneWarning,
-                    stacklevel=3,
-                )
+            label = base if len(prims) == 1 else f"{base}[{pi}]"
+            used[label] = used.get(label, 0) + 1
+            if used[label] > 1:
+                label = f"{label}#{used[label]}"
+            key = (mi, pi, weights if prim.get("targets") else (), skinned)
+            if key not in prepared:  # named after the glTF mesh: shared by its nodes
+                mname = mdef.get("name") or f"mesh{mi}"
+                mlabel = mname if len(prims) == 1 else f"{mname}[{pi}]"
+                prep = _prepare(path, gltf, data, key[:3], mlabel, alphas, notes, skinned)
+                prepared[key] = prep
+            prep = prepared[key]
+            if not len(prep.faces):
                 continue
-            instances.append((str(node), matrix, gname))
-        instances.sort(key=lambda x: _natural_key(x[0]))
-    meshes = []
-    for label, matrix, gname in instances:
-        prep = prepared_for(gname)
-        if prep is not None:
-            meshes.append(_world_mesh(path, prep, matrix, label))
+            place = matrix
+            if skinned and prep.joints is not None:
+                prep = _skin_pose(path, gltf, data, world, node["skin"], prep, matrix)
+                place = np.eye(4)
+            if instances is None:
+                meshes.append(_world_mesh(path, prep, place, label))
+            elif len(instances):
+                parts = [_world_mesh(path, prep, place @ m, label) for m in instances]
+                meshes.append(_concat(parts, label))
+    for name, count in skipped_modes.items():
+        notes.line(f"{count} {name} primitive{'s' if count > 1 else ''} skipped (not surfaces)")
 
-    nan_only = sorted(g for g, p in prepared.items() if p.nonfinite and not len(p.faces))
+    nan_only = sorted(
+        {f"mesh {k[0]}" for k, p in prepared.items() if p.nonfinite and not len(p.faces)}
+    )
     if meshes and nan_only:
-        warnings.warn(
-            f"{path}: mesh {', '.join(map(repr, nan_only))}: every triangle has NaN or Inf "
-            "positions; skipped",
-            SceneWarning,
-            stacklevel=3,
-        )
+        notes.line(f"{', '.join(nan_only)}: every triangle has NaN or Inf positions; skipped")
     if not meshes:
         if nan_only:
             raise SceneError(
                 path,
-                f"no finite geometry: every triangle of mesh {', '.join(map(repr, nan_only))} "
+                f"no finite geometry: every triangle of {', '.join(nan_only)} "
                 "has NaN or Inf positions",
                 "export the file again",
             )
-        kinds = sorted({type(g).__name__ for g in tm.geometry.values()})
-        others = [k for k in kinds if k != "Trimesh"]
-        if others and "Trimesh" not in kinds:
-            what = f" (the file has only {', '.join(others)})"
-        elif kinds:
-            what = " (its triangle meshes are empty, or no node of the scene uses them)"
+        if skipped_modes:
+            what = f" (the file has only {', '.join(skipped_modes)} primitives)"
+        elif prepared:
+            what = " (its triangle meshes are empty)"
+        elif mesh_defs:
+            what = " (no node of the scene uses its meshes)"
         else:
             what = ""
         raise SceneError(
@@ -1086,9 +1308,9 @@ def _build_scene(path: Path, gltf: dict, tm) -> Scene:
     for m in meshes:
         referenced = np.zeros(len(m.positions), dtype=bool)
         referenced[m.indices.ravel()] = True
-        used = m.positions[referenced] if not referenced.all() else m.positions
-        lo = np.minimum(lo, used.min(axis=0))
-        hi = np.maximum(hi, used.max(axis=0))
+        pts = m.positions[referenced] if not referenced.all() else m.positions
+        lo = np.minimum(lo, pts.min(axis=0))
+        hi = np.maximum(hi, pts.max(axis=0))
     bounds = np.stack([lo, hi]).astype(np.float64)
     with np.errstate(over="ignore"):
         diag = float(np.linalg.norm(hi - lo))
@@ -1098,5 +1320,13 @@ def _build_scene(path: Path, gltf: dict, tm) -> Scene:
             f"the scene's size is not finite ({diag:g} m)",
             "fix the node transforms or the geometry",
         )
-    cameras = _parse_cameras(path, gltf, world, (lo + hi) / 2.0, diag)
-    return Scene(path=path, name=path.stem, meshes=meshes, cameras=cameras, bounds=bounds)
+    cameras, ids, refused = _parse_cameras(path, gltf, world, (lo + hi) / 2.0, diag, notes)
+    return Scene(
+        path=path,
+        name=path.stem,
+        meshes=meshes,
+        cameras=cameras,
+        bounds=bounds,
+        camera_ids=ids,
+        camera_refused=refused,
+    )

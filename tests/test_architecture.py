@@ -22,6 +22,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "app.fileio",
             "app.interrupts",
             "app.camera",
+            "app.gltf_data",
             "app.scene",
             "app.synthetic",
             "app.presets",

@@ -219,9 +219,9 @@ def test_sample_scene_loads(entry, recwarn):
     assert s.diagonal == pytest.approx(float(np.linalg.norm(s.bounds[1] - s.bounds[0])))
     _, instanced = _readme_triangles()[entry.parent.name]
     assert s.triangle_count == instanced
-    assert not [w for w in recwarn if issubclass(w.category, SceneWarning)], [
-        str(w.message) for w in recwarn
-    ]
+    # The one line a clean file may give: what the file uses that AO does not model.
+    said = [str(w.message) for w in recwarn if issubclass(w.category, SceneWarning)]
+    assert len(said) <= 1 and all(": not applied (AO does not model them): " in w for w in said)
 
 
 @pytest.mark.parametrize("entry", ENTRIES or [None], ids=lambda p: p.parent.name if p else "none")
@@ -363,7 +363,12 @@ def test_mask_without_texture_and_opaque_modes(tmp_path):
     assert s.meshes[0].uv is None
     for mode in ("BLEND", "OPAQUE"):
         mat = {"alphaMode": mode, "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 0.2]}}
-        s = _quiet_load(_write(tmp_path, _gltf(TRI, [0, 1, 2], material=mat)))
+        p = _write(tmp_path, _gltf(TRI, [0, 1, 2], material=mat))
+        if mode == "BLEND":  # named, once: drawn opaque
+            with pytest.warns(SceneWarning, match=r"not applied.*BLEND alpha on 1 material"):
+                s = load_scene(p)
+        else:
+            s = _quiet_load(p)
         assert s.meshes[0].alpha is None and s.meshes[0].uv is None
 
 
@@ -563,28 +568,6 @@ def test_mesh_on_camera_node_and_its_children_are_kept(tmp_path):
     assert len(s.cameras) == 1
 
 
-def test_fallback_to_trimesh_graph(monkeypatch):
-    """If trimesh's geometry naming cannot be replayed, trimesh's scene graph is used."""
-    import app.scene as scene_mod
-
-    for rel in ("SampleBuilding/SampleBuilding.gltf", "GlassVaseFlowers/GlassVaseFlowers.gltf"):
-        p = _scene_path(rel)
-        ref = _load(p)
-        monkeypatch.setattr(scene_mod, "_primitive_keys", lambda gltf: {})
-        s = load_scene(p)
-        monkeypatch.undo()
-        assert s.triangle_count == ref.triangle_count
-        np.testing.assert_allclose(s.bounds, ref.bounds)
-        assert len(s.meshes) == len(ref.meshes)
-        key = lambda m: (len(m.indices), round(float(m.positions.astype(float).sum()), 3))  # noqa: E731
-        assert sorted(map(key, s.meshes)) == sorted(map(key, ref.meshes))
-        assert sum(m.alpha is not None for m in s.meshes) == sum(
-            m.alpha is not None for m in ref.meshes
-        )
-        for m in s.meshes:
-            assert np.isfinite(m.normals).all()
-
-
 # --------------------------------------------------------------------------------------------
 # Errors
 # --------------------------------------------------------------------------------------------
@@ -677,21 +660,16 @@ def test_error_no_meshes(tmp_path):
     _raises(_write(tmp_path, g), "no triangles")
 
 
-def test_error_trimesh_failure_is_wrapped(tmp_path):
+def test_error_dangling_accessor_names_the_field(tmp_path):
     g = _gltf(TRI, [0, 1, 2])
     g["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 99  # no such accessor
-    e = _raises(_write(tmp_path, g), "trimesh could not load it")
-    assert e.__cause__ is not None
+    _raises(_write(tmp_path, g), r"mesh 0 primitive 0 'POSITION' is 99, but the file has 2 acc")
 
 
-def test_error_undecodable_compression(tmp_path, monkeypatch):
-    import trimesh.exchange.gltf.extensions as ext
+def test_error_missing_decoder(tmp_path, monkeypatch):
+    import sys
 
-    # Make sure no Draco decoder is available, whatever is installed.
-    def fail(context):
-        raise ImportError("No module named 'DracoPy'")
-
-    monkeypatch.setitem(ext._handlers["primitive_preprocess"], "KHR_draco_mesh_compression", fail)
+    monkeypatch.setitem(sys.modules, "DracoPy", None)  # as if it were not installed
     g = _gltf(TRI, [0, 1, 2])
     prim = g["meshes"][0]["primitives"][0]
     g["accessors"].append({"componentType": 5126, "count": 3, "type": "VEC3"})
@@ -702,24 +680,23 @@ def test_error_undecodable_compression(tmp_path, monkeypatch):
     g["extensionsUsed"] = ["KHR_draco_mesh_compression"]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _raises(_write(tmp_path, g), "compressed geometry could not be decoded.*DracoPy")
+        _raises(_write(tmp_path, g), "needs the module 'DracoPy'.*pip install DracoPy")
 
 
-def test_error_meshopt_required(tmp_path):
+def test_error_corrupt_draco(tmp_path):
     g = _gltf(TRI, [0, 1, 2])
-    g["extensionsUsed"] = g["extensionsRequired"] = ["EXT_meshopt_compression"]
-    _raises(_write(tmp_path, g), "requires unsupported extension EXT_meshopt_compression")
+    prim = g["meshes"][0]["primitives"][0]
+    prim["extensions"] = {
+        "KHR_draco_mesh_compression": {"bufferView": 0, "attributes": {"POSITION": 0}}
+    }
+    g["extensionsUsed"] = ["KHR_draco_mesh_compression"]
+    _raises(_write(tmp_path, g), "KHR_draco_mesh_compression data does not decode")
 
 
-def test_trimesh_logger_is_restored(tmp_path):
-    import logging
-
-    logger = logging.getLogger("trimesh")
-    before = (list(logger.handlers), logger.propagate)
-    load_scene(_write(tmp_path, _gltf(TRI, [0, 1, 2])))
-    with pytest.raises(SceneError):
-        load_scene(tmp_path / "missing.glb")
-    assert (list(logger.handlers), logger.propagate) == before
+def test_error_unknown_required_extension(tmp_path):
+    g = _gltf(TRI, [0, 1, 2])
+    g["extensionsUsed"] = g["extensionsRequired"] = ["EXT_made_up_geometry"]
+    _raises(_write(tmp_path, g), "requires extension EXT_made_up_geometry, which this loader")
 
 
 def test_error_malformed_structure(tmp_path):
@@ -727,7 +704,7 @@ def test_error_malformed_structure(tmp_path):
     nodes = [{"name": "geo", "mesh": 0}, {"name": "cam", "camera": 0}]
     g = _gltf(TRI, [0, 1, 2], nodes=nodes, cameras=cams)
     g["scenes"] = [{"nodes": [0, 1]}]
-    e = _raises(_write(tmp_path, g), "malformed glTF|trimesh could not load it")
+    e = _raises(_write(tmp_path, g), r"camera 0 \('cam'\): type 'perspective' without")
     assert "Traceback" not in str(e)
 
 
@@ -743,10 +720,8 @@ def test_no_scenes_uses_root_nodes(tmp_path):
     np.testing.assert_allclose(m.positions, np.array(TRI) + [0, 2, 1], atol=1e-6)
 
 
-def test_triangle_fan_is_reported(tmp_path):
-    g = _gltf(TRI, [0, 1, 2])
-    g["meshes"][0]["primitives"].append(dict(g["meshes"][0]["primitives"][0], mode=6))
-    with pytest.warns(SceneWarning, match="TRIANGLE_FAN primitive not supported") as rec:
-        s = load_scene(_write(tmp_path, g))
-    assert s.triangle_count == 1
-    assert all(w.filename == __file__ for w in rec)  # warnings point at the caller
+def test_triangle_fan(tmp_path):
+    quad = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+    s = _quiet_load(_write(tmp_path, _gltf(quad, [0, 1, 2, 3], mode=6)))
+    # glTF 2.0 §3.7.2.1: triangle i = (v[i+1], v[i+2], v[0]), counter-clockwise kept
+    np.testing.assert_array_equal(s.meshes[0].indices, [[1, 2, 0], [2, 3, 0]])

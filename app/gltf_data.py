@@ -1,0 +1,243 @@
+"""glTF buffers, buffer views and accessors → numpy arrays: the decoding we do ourselves.
+
+trimesh's glTF reader (5.x) decodes every image of a file (seconds on a textured asset that AO
+never looks at), and it ignores or refuses what exporters write by default: sparse accessors,
+``KHR_mesh_quantization``'s normalized integers, ``EXT_meshopt_compression``, morph targets,
+skins, ``EXT_mesh_gpu_instancing`` and ``TRIANGLE_FAN``. So geometry is read here, straight from
+the glTF JSON and its buffers (``app.scene`` builds the scene from it):
+
+- buffers: the GLB's BIN chunk, data URIs, files beside the .gltf (their lengths and ranges
+  were checked by ``app.scene`` before anything is read);
+- buffer views, with ``EXT_meshopt_compression`` decoded by meshoptimizer's own decoder (the
+  ``meshopt`` binding), filters (octahedral, quaternion, exponential, colour) included;
+- accessors: any component type and stride, ``normalized`` integers mapped to [-1, 1] / [0, 1]
+  as the spec says, non-normalized integers taken as they are (quantized positions are scaled
+  back by their node's transform), sparse substitution on top of the dense values (or zeros);
+- ``KHR_draco_mesh_compression`` primitives, decoded by DracoPy (Google's Draco decoder);
+- triangles from TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN, indexed or not.
+"""
+
+from __future__ import annotations
+
+import base64
+import struct
+from pathlib import Path
+from urllib.parse import unquote
+
+import numpy as np
+
+_DTYPES = {5120: "<i1", 5121: "<u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
+# normalized integer → float (glTF 2.0 §3.11): c / (2^(n-1) - 1), at least -1, if signed;
+# c / (2^n - 1) if unsigned
+_NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0, 5125: 4294967295.0}
+_NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_CHUNK_BIN = 0x004E4942
+_MESHOPT_FILTERS = {
+    "NONE": None,
+    "OCTAHEDRAL": "OCTAHEDRAL",
+    "QUATERNION": "QUATERNION",
+    "EXPONENTIAL": "EXPONENTIAL",
+    "COLOR": "COLOR",
+}
+
+
+class DataError(Exception):
+    """A buffer, view or accessor cannot be decoded; the text names the entry."""
+
+
+class GltfData:
+    """Lazy, cached access to the binary data of one parsed glTF."""
+
+    def __init__(self, path: Path, gltf: dict):
+        self.path = path
+        self.gltf = gltf
+        self._buffers: dict[int, bytes] = {}
+        self._views: dict[int, memoryview] = {}
+        self._accessors: dict[tuple[int, bool], np.ndarray] = {}
+
+    # -- buffers and views ---------------------------------------------------------------
+
+    def buffer(self, i: int) -> bytes:
+        if i not in self._buffers:
+            buf = self.gltf["buffers"][i]
+            uri = buf.get("uri")
+            if uri is None:
+                data = self._glb_bin() if self.path.suffix.lower() == ".glb" and i == 0 else None
+                if data is None:  # meshopt's fallback buffer: never read when decoding
+                    raise DataError(f"buffer {i} has no data")
+            elif uri.startswith("data:"):
+                head, _, payload = uri.partition(",")
+                data = (
+                    base64.b64decode(payload)
+                    if ";base64" in head
+                    else unquote(payload).encode("latin-1")
+                )
+            else:
+                name = unquote(uri)
+                p = self.path.parent / name
+                data = (p if p.is_file() else self.path.parent / uri).read_bytes()
+            self._buffers[i] = data
+        return self._buffers[i]
+
+    def _glb_bin(self) -> bytes | None:
+        data = self.path.read_bytes()
+        json_len = struct.unpack_from("<I", data, 12)[0]
+        at = 20 + json_len
+        if len(data) < at + 8:
+            return None
+        length, kind = struct.unpack_from("<2I", data, at)
+        return data[at + 8 : at + 8 + length] if kind == _CHUNK_BIN else None
+
+    def view(self, i: int) -> memoryview:
+        """The bytes of buffer view ``i`` (meshopt-decoded when it is compressed)."""
+        if i not in self._views:
+            v = self.gltf["bufferViews"][i]
+            mo = (v.get("extensions") or {}).get("EXT_meshopt_compression")
+            if isinstance(mo, dict):
+                self._views[i] = memoryview(self._meshopt(i, mo))
+            else:
+                off = int(v.get("byteOffset", 0))
+                self._views[i] = memoryview(self.buffer(v["buffer"]))[
+                    off : off + int(v["byteLength"])
+                ]
+        return self._views[i]
+
+    def _meshopt(self, i: int, ext: dict) -> bytes:
+        import meshopt  # meshoptimizer's decoder: EXT_meshopt_compression's reference codec
+
+        off = int(ext.get("byteOffset", 0))
+        src = bytes(memoryview(self.buffer(ext["buffer"]))[off : off + int(ext["byteLength"])])
+        count, stride = int(ext["count"]), int(ext["byteStride"])
+        mode, filt = ext.get("mode", "ATTRIBUTES"), ext.get("filter", "NONE")
+        if mode not in ("ATTRIBUTES", "TRIANGLES", "INDICES") or filt not in _MESHOPT_FILTERS:
+            raise DataError(
+                f"bufferView {i}: EXT_meshopt_compression mode {mode!r} filter {filt!r}"
+            )
+        try:
+            out = meshopt.decode_gltf_buffer(src, count, stride, mode, _MESHOPT_FILTERS[filt])
+        except Exception as e:  # the decoder's own checks: corrupt or truncated data
+            raise DataError(
+                f"bufferView {i}: EXT_meshopt_compression data does not decode ({e})"
+            ) from e
+        return np.ascontiguousarray(out).tobytes()
+
+    # -- accessors -------------------------------------------------------------------------
+
+    def accessor(self, i: int, as_float: bool = True) -> np.ndarray:
+        """Accessor ``i`` as a (count, components) array: float64 (normalized integers mapped
+        to [-1, 1] or [0, 1]) when ``as_float``, else the stored integers as int64."""
+        key = (i, as_float)
+        if key not in self._accessors:
+            self._accessors[key] = self._read_accessor(i, as_float)
+        return self._accessors[key]
+
+    def _read_accessor(self, i: int, as_float: bool) -> np.ndarray:
+        acc = self.gltf["accessors"][i]
+        ctype, typ, count = acc["componentType"], acc["type"], int(acc["count"])
+        if ctype not in _DTYPES or typ not in _NCOMP:
+            raise DataError(f"accessor {i}: componentType {ctype!r} / type {typ!r} unknown")
+        dtype, ncomp = np.dtype(_DTYPES[ctype]), _NCOMP[typ]
+        if "bufferView" in acc:
+            raw = self._strided(acc.get("bufferView"), acc, dtype, ncomp, count)
+        else:
+            raw = np.zeros((count, ncomp), dtype=dtype)
+        sparse = acc.get("sparse")
+        if isinstance(sparse, dict) and int(sparse.get("count", 0)) > 0:
+            raw = raw.copy()
+            n = int(sparse["count"])
+            si, sv = sparse["indices"], sparse["values"]
+            idx = self._plain(
+                si["bufferView"], si.get("byteOffset", 0), _DTYPES[si["componentType"]], n
+            )
+            vals = self._plain(sv["bufferView"], sv.get("byteOffset", 0), dtype, n * ncomp)
+            idx = idx.astype(np.int64)
+            if len(idx) and (idx.min() < 0 or idx.max() >= count):
+                raise DataError(f"accessor {i}: sparse index past its count {count}")
+            raw[idx] = vals.reshape(n, ncomp)
+        if not as_float:
+            return raw.astype(np.int64)
+        out = raw.astype(np.float64)
+        if acc.get("normalized") and ctype in _NORM:
+            out /= _NORM[ctype]
+            if ctype in (5120, 5122):
+                np.maximum(out, -1.0, out=out)
+        return out
+
+    def _strided(self, vi, acc: dict, dtype: np.dtype, ncomp: int, count: int) -> np.ndarray:
+        view = self.view(vi)
+        elem = dtype.itemsize * ncomp
+        stride = int(self.gltf["bufferViews"][vi].get("byteStride") or elem)
+        off = int(acc.get("byteOffset", 0))
+        if count == 0:
+            return np.zeros((0, ncomp), dtype=dtype)
+        need = off + stride * (count - 1) + elem
+        if need > len(view):
+            raise DataError(
+                f"accessor needs {need} bytes of bufferView {vi}, which has {len(view)}"
+            )
+        if stride == elem:
+            return np.frombuffer(view, dtype=dtype, count=count * ncomp, offset=off).reshape(
+                count, ncomp
+            )
+        return (
+            np.lib.stride_tricks.as_strided(
+                np.frombuffer(view, dtype=np.uint8, count=need - off, offset=off).view(np.uint8),
+                shape=(count, elem),
+                strides=(stride, 1),
+            )
+            .copy()
+            .view(dtype)
+            .reshape(count, ncomp)
+        )
+
+    def _plain(self, vi: int, off, dtype, n: int) -> np.ndarray:
+        view = self.view(vi)
+        dtype = np.dtype(dtype)
+        off = int(off)
+        if off + n * dtype.itemsize > len(view):
+            raise DataError(
+                f"sparse data needs {off + n * dtype.itemsize} bytes of bufferView {vi}"
+            )
+        return np.frombuffer(view, dtype=dtype, count=n, offset=off)
+
+    # -- Draco -------------------------------------------------------------------------------
+
+    def draco(self, ext: dict, attributes: dict) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """A ``KHR_draco_mesh_compression`` primitive: its attributes (float64, normalized
+        as the primitive's accessors say) and its triangle indices."""
+        import DracoPy  # Google's Draco decoder: the extension's reference codec
+
+        try:
+            mesh = DracoPy.decode(bytes(self.view(ext["bufferView"])))
+        except Exception as e:
+            raise DataError(f"KHR_draco_mesh_compression data does not decode ({e})") from e
+        out = {}
+        for name, uid in (ext.get("attributes") or {}).items():
+            att = mesh.get_attribute_by_unique_id(int(uid))
+            if att is None:
+                raise DataError(f"Draco data has no attribute {uid} ({name})")
+            data = np.asarray(att["data"])
+            data = data.reshape(len(data), -1)
+            acc = self.gltf["accessors"][attributes[name]] if name in attributes else {}
+            arr = data.astype(np.float64)
+            ctype = acc.get("componentType")
+            if acc.get("normalized") and data.dtype.kind in "iu" and ctype in _NORM:
+                arr /= _NORM[ctype]
+            out[name] = arr
+        faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
+        return out, faces
+
+
+def triangles(mode: int, indices: np.ndarray | None, count: int) -> np.ndarray:
+    """(M, 3) triangles of a TRIANGLES (4), TRIANGLE_STRIP (5) or TRIANGLE_FAN (6) primitive,
+    with the spec's winding (glTF 2.0 §3.7.2.1)."""
+    idx = np.arange(count, dtype=np.int64) if indices is None else indices.reshape(-1)
+    if mode == 4:
+        return idx[: len(idx) // 3 * 3].reshape(-1, 3)
+    n = len(idx) - 2
+    if n <= 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    i = np.arange(n)
+    if mode == 5:  # p_i = {v_i, v_(i+(1+i%2)), v_(i+(2-i%2))}
+        return np.stack([idx[i], idx[i + 1 + i % 2], idx[i + 2 - i % 2]], axis=1)
+    return np.stack([idx[i + 1], idx[i + 2], np.full(n, idx[0])], axis=1)  # fan
