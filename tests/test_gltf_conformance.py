@@ -244,6 +244,13 @@ def make_quantized(d: Path) -> Path:
     acc["max"] = np.maximum(acc["max"], raised).tolist()
     prim = {"attributes": attrs, "indices": b.acc(faces.ravel(), U32)}
     b.node(mesh=b.mesh([prim]), scale=[1e-3] * 3, translation=[0.5, 0, 0])
+    # normalized uint16 positions on [0, 1], the node's matrix mapping them back (gltfpack -vpn)
+    lo, span = pos.min(axis=0), np.ptp(pos, axis=0).max()
+    un = np.round((pos - lo) / span * 65535).astype(np.uint16)
+    prim = {"attributes": {"POSITION": b.acc(un, U16, normalized=True)}, "indices": prim["indices"]}
+    matrix = np.eye(4) * span
+    matrix[3] = [*lo, 1.0]  # column-major: the last four numbers are the translation
+    b.node(mesh=b.mesh([prim]), matrix=matrix.ravel().tolist())
     b.g["extensionsUsed"] = b.g["extensionsRequired"] = ["KHR_mesh_quantization"]
     return b.write(d / "quantized.glb")
 
@@ -431,10 +438,11 @@ def _quiet(path: Path):
 def test_quantized_and_sparse(tmp_path):
     p = make_quantized(tmp_path)
     s = _quiet(p)
-    (m,) = s.meshes
-    want = oracle_positions(p, 0)
-    np.testing.assert_allclose(m.positions, want, atol=TOL)
+    m, un = s.meshes
+    np.testing.assert_allclose(m.positions, oracle_positions(p, 0), atol=TOL)
+    np.testing.assert_allclose(un.positions, oracle_positions(p, 1), atol=TOL)
     pos, _ = _grid()
+    np.testing.assert_allclose(un.positions, pos, atol=2e-5)  # 16 bits over 1 m
     expect = pos + [0.5, 0, 0]
     expect[7, 1] += 0.3
     np.testing.assert_allclose(m.positions, expect, atol=1e-3)  # the float grid, to 1 mm
@@ -481,9 +489,14 @@ def test_fan_and_strip(tmp_path):
     assert disc.triangle_count == 12 and strip.triangle_count == 3
     for m, pi in ((disc, 0), (strip, 1)):
         np.testing.assert_allclose(m.positions, oracle_positions(p, 0, pi), atol=TOL)
+    areas = []
     for m in (disc, strip):  # every triangle faces +y (counter-clockwise from above)
         q = m.positions[m.indices]
-        assert (np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])[:, 1] > 0).all()
+        up = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])[:, 1]
+        assert (up > 0).all()
+        areas.append(0.5 * up.sum())
+    # the fan covers the unit 12-gon once (area 6·sin 30° = 3), the strip its 1.5 m² band
+    assert areas == pytest.approx([6 * math.sin(math.pi / 6), 1.5], rel=1e-6)
 
 
 def test_draco(tmp_path):
