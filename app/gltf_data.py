@@ -20,6 +20,8 @@ the glTF JSON and its buffers (``app.scene`` builds the scene from it):
 from __future__ import annotations
 
 import base64
+import mmap
+import os
 import struct
 from pathlib import Path
 from urllib.parse import unquote
@@ -43,6 +45,18 @@ _MESHOPT_FILTERS = {
 
 class DataError(Exception):
     """A buffer, view or accessor cannot be decoded; the text names the entry."""
+
+
+def _mapped(path: Path, offset: int, length: int | None):
+    """The file's bytes [offset, offset + length) memory-mapped: only the pages the geometry
+    reads are loaded, not the images that share the buffer."""
+    with open(path, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        if size == 0:
+            return b""
+        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    end = size if length is None else min(size, offset + length)
+    return memoryview(mm)[offset:end]
 
 
 class GltfData:
@@ -75,18 +89,20 @@ class GltfData:
             else:
                 name = unquote(uri)
                 p = self.path.parent / name
-                data = (p if p.is_file() else self.path.parent / uri).read_bytes()
+                data = _mapped(p if p.is_file() else self.path.parent / uri, 0, None)
             self._buffers[i] = data
         return self._buffers[i]
 
-    def _glb_bin(self) -> bytes | None:
-        data = self.path.read_bytes()
-        json_len = struct.unpack_from("<I", data, 12)[0]
-        at = 20 + json_len
-        if len(data) < at + 8:
+    def _glb_bin(self):
+        with open(self.path, "rb") as f:
+            head = f.read(20)
+            json_len = struct.unpack_from("<I", head, 12)[0]
+            f.seek(20 + json_len)
+            chunk = f.read(8)
+        if len(chunk) < 8:
             return None
-        length, kind = struct.unpack_from("<2I", data, at)
-        return data[at + 8 : at + 8 + length] if kind == _CHUNK_BIN else None
+        length, kind = struct.unpack("<2I", chunk)
+        return _mapped(self.path, 28 + json_len, length) if kind == _CHUNK_BIN else None
 
     def view(self, i: int) -> memoryview:
         """The bytes of buffer view ``i`` (meshopt-decoded when it is compressed)."""

@@ -212,7 +212,13 @@ def _read_gltf_json(path: Path) -> dict:
     if suffix not in (".gltf", ".glb"):
         raise SceneError(path, f"unsupported file type '{path.suffix}'", "expected .gltf or .glb")
     try:
-        data = path.read_bytes()
+        if suffix == ".glb":  # the header and the JSON chunk only: the BIN chunk is mapped later
+            with open(path, "rb") as f:
+                data = f.read(20)
+                if len(data) == 20 and data[:4] == _GLB_MAGIC:
+                    data += f.read(struct.unpack_from("<I", data, 12)[0])
+        else:
+            data = path.read_bytes()
     except OSError as e:
         raise SceneError(path, f"cannot read file ({e.strerror or e})") from e
 
