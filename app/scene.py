@@ -19,27 +19,39 @@ Details:
   mesh). Meshes come in depth-first node order from the file's scene roots.
   A node whose matrix has a negative determinant (mirroring) gets its triangle winding flipped,
   so counter-clockwise stays front-facing; normals go through the inverse-transpose.
-- Texture convention (glTF's, *not* trimesh's): ``uv`` is TEXCOORD_0 as in the file, origin at
-  the top-left of the image, v pointing down; ``AlphaMask.texture`` row 0 is the top row of the
-  image as stored, so texel = (u·w, v·h). Uploading ``texture`` row 0 first to GL and sampling
-  with ``uv`` unchanged is therefore correct. (trimesh flips v on load; we undo that.)
+- Texture convention (glTF's): ``uv`` is the mask's TEXCOORD_n (``texCoord``, default 0) as in
+  the file, origin at the top-left of the image, v pointing down; ``AlphaMask.texture`` row 0
+  is the top row of the image as stored, so texel = (u·w, v·h). Uploading ``texture`` row 0
+  first to GL and sampling with ``uv`` unchanged is therefore correct.
   ``KHR_texture_transform`` on the mask's baseColorTexture is baked into ``uv``.
 - ``uv`` is not None exactly when ``alpha`` is not None and ``alpha.texture`` is not None; a MASK
-  texture without an alpha channel counts as no texture (only ``factor`` matters then).
+  texture without an alpha channel counts as no texture (only ``factor`` matters then), and so
+  does a KTX2 (``KHR_texture_basisu``) one, which there is no decoder for (named).
   The masked test is ``factor · texture/255 < cutoff`` ⇒ discard.
-- BLEND and OPAQUE materials are treated as opaque (``alpha`` None).
-- Cameras: perspective camera nodes reachable from the file's scene, in node order; the glTF
-  camera looks down its local −z with +y up. ``target`` lies on the view ray at the depth of
-  the scene centre. ``far`` is ``inf`` when the file has no ``zfar``.
-- Geometry is decoded by trimesh (``process=False``, vertices as in the file); node transforms
-  come from our own walk of the glTF node tree (trimesh's graph drops the first camera node,
-  any mesh on it, and its children's link to the root), falling back to trimesh's graph if its
-  geometry names cannot be matched to the file's primitives. ``bounds`` cover the vertices
-  that triangles reference. ``content_hash`` covers geometry, masks and sidedness, not names
-  or cameras.
-- Problems that do not stop loading (dropped NaN triangles, orthographic cameras, unused missing
-  images, trimesh warnings) are reported with ``warnings.warn`` (:class:`SceneWarning`), naming
-  the file. Problems that do stop it raise :class:`SceneError`: "<path>: <reason>[; <fix>]".
+- BLEND and OPAQUE materials are treated as opaque (``alpha`` None); BLEND is named.
+- Only images that an alpha mask needs are read and decoded: a GLB's BIN chunk and .bin files
+  are memory-mapped, so textures that share the buffer cost nothing.
+- Cameras: ``cameras`` lists the file's usable cameras in glTF index order (``camera_ids``
+  gives each one's index; :meth:`Scene.file_camera` looks one up by glTF index, with a one-line
+  reason for an orthographic camera or one on no node, in ``camera_refused``). Each is placed
+  by the first node in file order that uses it; it looks down its local −z with +y up.
+  ``target`` lies on the view ray at the depth of the scene centre. ``far`` is ``inf`` when the
+  file has no ``zfar``.
+- Geometry is decoded by :mod:`app.gltf_data`, our own reader of the glTF JSON and buffers, not
+  by trimesh: trimesh's loader decodes every image of a file and ignores sparse accessors,
+  morph weights, skins, GPU instancing and fans, and refuses quantized and meshopt files.
+  Built here from that: morph targets at the rest weights (mesh ``weights``, overridden by the
+  node's), skins posed by their joints' world transforms (the mesh node's own transform is
+  ignored, as the spec says), ``EXT_mesh_gpu_instancing`` (one Mesh per node and primitive,
+  its instances concatenated). ``bounds`` cover the vertices that triangles reference.
+  ``content_hash`` covers geometry, masks and sidedness, not names or cameras.
+- Problems that do not stop loading (dropped NaN triangles, skipped points and lines, unused
+  missing images) and the features not applied (animations, ``KHR_materials_*``, lights, BLEND,
+  orthographic cameras, other extensions used) are reported with ``warnings.warn``
+  (:class:`SceneWarning`) at the end of the load, naming the file: each line once, the
+  per-primitive ones folded into one line with a count, the features not applied in one line.
+  Problems that do stop it raise :class:`SceneError`: "<path>: <reason>[; <fix>]", naming the
+  entry and field for a broken index, a node cycle or JSON nested too deep.
 """
 
 from __future__ import annotations
@@ -791,6 +803,7 @@ _APPLIED = {
     "EXT_mesh_gpu_instancing",
     "KHR_texture_transform",
     "EXT_texture_webp",
+    "KHR_texture_basisu",  # decoded where AO needs it (a mask's alpha) or named there
 }
 _HARMLESS_PREFIXES = (
     "KHR_materials_",

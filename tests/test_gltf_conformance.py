@@ -748,3 +748,44 @@ def test_broken_file_is_one_line(damage, match, tmp_path, capsys):
     import re
 
     assert re.search(match, lines[0]), lines[0]
+
+
+def test_mask_texcoord_n_and_ktx2(tmp_path):
+    """A MASK read through TEXCOORD_1; a KTX2-only (KHR_texture_basisu) mask loads, tested on
+    baseColorFactor alone, and says so."""
+    import io
+
+    from PIL import Image
+
+    pos, faces = _grid(3)
+    rgba = np.zeros((4, 4, 4), np.uint8)
+    rgba[..., 3] = 200
+    png = io.BytesIO()
+    Image.fromarray(rgba, "RGBA").save(png, "PNG")
+    ktx2 = b"\xabKTX 20\xbb\r\n\x1a\n" + bytes(64)
+    for kind in ("png", "ktx2"):
+        b = Builder()
+        if kind == "png":
+            b.g["images"] = [{"bufferView": b.view(png.getvalue()), "mimeType": "image/png"}]
+            b.g["textures"] = [{"source": 0}]
+        else:
+            b.g["images"] = [{"bufferView": b.view(ktx2), "mimeType": "image/ktx2"}]
+            b.g["textures"] = [{"extensions": {"KHR_texture_basisu": {"source": 0}}}]
+            b.g["extensionsUsed"] = b.g["extensionsRequired"] = ["KHR_texture_basisu"]
+        info = {"index": 0, "texCoord": 1}
+        pbr = {"baseColorTexture": info, "baseColorFactor": [1, 1, 1, 0.8]}
+        b.g["materials"] = [{"alphaMode": "MASK", "pbrMetallicRoughness": pbr}]
+        uv1 = pos[:, [2, 0]] * 0.5
+        attrs = {"POSITION": b.acc(pos), "TEXCOORD_0": b.acc(pos[:, :2]), "TEXCOORD_1": b.acc(uv1)}
+        prim = {"attributes": attrs, "indices": b.acc(faces.ravel(), U32), "material": 0}
+        b.node(mesh=b.mesh([prim]))
+        p = b.write(tmp_path / f"{kind}.glb")
+        if kind == "png":
+            (m,) = _quiet(p).meshes
+            np.testing.assert_allclose(m.uv, uv1, atol=1e-7)
+            assert m.alpha.texture is not None and int(m.alpha.texture.max()) == 200
+        else:
+            with pytest.warns(SceneWarning, match="not applied.*KHR_texture_basisu alpha mask"):
+                (m,) = load_scene(p).meshes
+            assert m.uv is None and m.alpha.texture is None
+            assert m.alpha.factor == pytest.approx(0.8)
