@@ -159,8 +159,13 @@ class Scene:
         if index in self.camera_refused:
             raise LookupError(f"--camera {index}: {self.camera_refused[index]}")
         n = len(ids) + len(self.camera_refused)
-        valid = ", ".join(map(str, ids)) if ids else "none: the file has no usable camera"
-        raise LookupError(f"--camera {index}: {self.name} has {n} camera(s) (usable: {valid})")
+        if not ids:
+            valid = "none: the file has no usable camera"
+        elif ids == list(range(len(ids))):
+            valid = f"0..{len(ids) - 1}"
+        else:
+            valid = ", ".join(map(str, ids))
+        raise LookupError(f"--camera {index}: {self.name} has {n} camera(s) (valid: {valid})")
 
     @property
     def triangle_count(self) -> int:
@@ -803,7 +808,7 @@ _APPLIED = {
     "EXT_mesh_gpu_instancing",
     "KHR_texture_transform",
     "EXT_texture_webp",
-    "KHR_texture_basisu",  # decoded where AO needs it (a mask's alpha) or named there
+    "KHR_texture_basisu",  # only a KTX2 mask matters to AO, and that one is named where used
 }
 _HARMLESS_PREFIXES = (
     "KHR_materials_",
@@ -1296,15 +1301,19 @@ def _build_scene(path: Path, gltf: dict, notes: _Notes) -> Scene:
         notes.line(f"{count} {name} primitive{'s' if count > 1 else ''} skipped (not surfaces)")
 
     nan_only = sorted(
-        {f"mesh {k[0]}" for k, p in prepared.items() if p.nonfinite and not len(p.faces)}
+        {
+            repr(mesh_defs[k[0]].get("name") or f"mesh{k[0]}")
+            for k, p in prepared.items()
+            if p.nonfinite and not len(p.faces)
+        }
     )
     if meshes and nan_only:
-        notes.line(f"{', '.join(nan_only)}: every triangle has NaN or Inf positions; skipped")
+        notes.line(f"mesh {', '.join(nan_only)}: every triangle has NaN or Inf positions; skipped")
     if not meshes:
         if nan_only:
             raise SceneError(
                 path,
-                f"no finite geometry: every triangle of {', '.join(nan_only)} "
+                f"no finite geometry: every triangle of mesh {', '.join(nan_only)} "
                 "has NaN or Inf positions",
                 "export the file again",
             )
