@@ -567,7 +567,16 @@ def _check_graph(path: Path, gltf: dict) -> None:
     One line naming the entry and the field, instead of an IndexError or a silent skip."""
     counts = {
         k: len(gltf.get(k) or [])
-        for k in ("scenes", "nodes", "meshes", "cameras", "skins", "accessors", "materials")
+        for k in (
+            "scenes",
+            "nodes",
+            "meshes",
+            "cameras",
+            "skins",
+            "accessors",
+            "materials",
+            "bufferViews",
+        )
     }
     for k in counts:
         if not isinstance(gltf.get(k, []), list):
@@ -638,6 +647,31 @@ def _check_graph(path: Path, gltf: dict) -> None:
                     raise bad(where, name, acc, "accessors")
             if "material" in p and not _index_ok(p["material"], counts["materials"]):
                 raise bad(where, "material", p["material"], "materials")
+            draco = (p.get("extensions") or {}).get("KHR_draco_mesh_compression")
+            if isinstance(draco, dict) and not _index_ok(
+                draco.get("bufferView"), counts["bufferViews"]
+            ):
+                raise bad(
+                    where,
+                    "KHR_draco_mesh_compression.bufferView",
+                    draco.get("bufferView"),
+                    "bufferViews",
+                )
+    for ni, node in enumerate(gltf.get("nodes") or []):
+        inst = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing")
+        for name, acc in ((inst.get("attributes") or {}) if isinstance(inst, dict) else {}).items():
+            if not _index_ok(acc, counts["accessors"]):
+                raise bad(f"node {ni}", f"EXT_mesh_gpu_instancing.{name}", acc, "accessors")
+    for ai, acc in enumerate(gltf.get("accessors") or []):
+        sparse = acc.get("sparse") if isinstance(acc, dict) else None
+        for part in ("indices", "values") if isinstance(sparse, dict) else ():
+            v = (sparse.get(part) or {}).get("bufferView")
+            if not _index_ok(v, counts["bufferViews"]):
+                raise bad(f"accessor {ai}", f"sparse.{part}.bufferView", v, "bufferViews")
+    for ii, img in enumerate(gltf.get("images") or []):
+        if isinstance(img, dict) and "bufferView" in img:
+            if not _index_ok(img["bufferView"], counts["bufferViews"]):
+                raise bad(f"image {ii}", "bufferView", img["bufferView"], "bufferViews")
 
 
 def _node_world_matrices(gltf: dict) -> dict[int, np.ndarray]:
@@ -1059,26 +1093,49 @@ def _instance_matrices(data: GltfData, node: dict) -> np.ndarray | None:
     t = arrays.get("TRANSLATION", np.zeros((n, 3)))[:n]
     q = arrays.get("ROTATION", np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))[:n]
     s = arrays.get("SCALE", np.ones((n, 3)))[:n]
+    with np.errstate(all="ignore"):
+        length = np.linalg.norm(q, axis=1, keepdims=True)
+        ok = np.isfinite(length) & (length > 0)
+        q = np.where(ok, q / np.where(ok, length, 1.0), [0.0, 0.0, 0.0, 1.0])
+    x, y, z, w = q.T
+    r = np.stack(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    ).transpose(2, 0, 1)  # (n, 3, 3), as _quat_matrix
     m = np.tile(np.eye(4), (n, 1, 1))
-    for i in range(n):
-        m[i, :3, :3] = _quat_matrix(q[i]) * s[i]
+    m[:, :3, :3] = r * s[:, None, :]
     m[:, :3, 3] = t
     return m
 
 
-def _concat(meshes: list[Mesh], name: str) -> Mesh:
-    offsets = np.cumsum([0] + [len(m.positions) for m in meshes[:-1]])
-    first = meshes[0]
-    return Mesh(
-        name=name,
-        positions=np.concatenate([m.positions for m in meshes]),
-        normals=np.concatenate([m.normals for m in meshes]),
-        indices=np.concatenate(
-            [m.indices + np.uint32(o) for m, o in zip(meshes, offsets, strict=True)]
-        ),
-        uv=np.concatenate([m.uv for m in meshes]) if first.uv is not None else None,
-        alpha=first.alpha,
-        double_sided=first.double_sided,
+def _instanced(prep: _Prepared, mats: np.ndarray) -> _Prepared:
+    """The primitive placed by each of ``mats`` (k, 4, 4), as one primitive: positions and
+    normals (inverse-transpose) transformed at once, mirrored instances' winding flipped."""
+    k, v = len(mats), len(prep.positions)
+    a, t = mats[:, :3, :3], mats[:, :3, 3]
+    with np.errstate(over="ignore", invalid="ignore"):
+        pos = prep.positions @ a.transpose(0, 2, 1) + t[:, None, :]
+        det = np.linalg.det(a)
+    flip = (det < 0)[:, None, None]
+    faces = np.where(flip, prep.faces[None][..., [0, 2, 1]], prep.faces[None])
+    faces = faces + (np.arange(k, dtype=np.int64) * v)[:, None, None]
+    normals = None
+    if prep.normals is not None:
+        with np.errstate(all="ignore"):
+            inv_t = np.linalg.pinv(a).transpose(0, 2, 1)
+            normals = (prep.normals @ inv_t.transpose(0, 2, 1)).reshape(-1, 3)
+    uv = np.tile(prep.uv, (k, 1)) if prep.uv is not None else None
+    return _Prepared(
+        pos.reshape(-1, 3),
+        faces.reshape(-1, 3),
+        normals,
+        uv,
+        prep.alpha,
+        prep.double_sided,
+        prep.nonfinite,
     )
 
 
@@ -1235,6 +1292,9 @@ def load_scene(path: str | Path) -> Scene:
 
 
 _SURFACE_MODES = (4, 5, 6)
+# Instancing multiplies memory: a bound so that a small file cannot ask for terabytes.
+_MAX_INSTANCED_TRIANGLES = 50_000_000
+_EYE = np.eye(4)
 
 
 def _build_scene(path: Path, gltf: dict, notes: _Notes) -> Scene:
@@ -1295,8 +1355,16 @@ def _build_scene(path: Path, gltf: dict, notes: _Notes) -> Scene:
             if instances is None:
                 meshes.append(_world_mesh(path, prep, place, label))
             elif len(instances):
-                parts = [_world_mesh(path, prep, place @ m, label) for m in instances]
-                meshes.append(_concat(parts, label))
+                total = len(instances) * len(prep.faces)
+                if total > _MAX_INSTANCED_TRIANGLES:
+                    raise SceneError(
+                        path,
+                        f"node {ni} ('{base}'): EXT_mesh_gpu_instancing draws {len(instances)} "
+                        f"× {len(prep.faces)} = {total} triangles, more than the "
+                        f"{_MAX_INSTANCED_TRIANGLES} this tool draws",
+                        "lower the instance count",
+                    )
+                meshes.append(_world_mesh(path, _instanced(prep, place @ instances), _EYE, label))
     for name, count in skipped_modes.items():
         notes.line(f"{count} {name} primitive{'s' if count > 1 else ''} skipped (not surfaces)")
 

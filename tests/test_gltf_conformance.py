@@ -789,3 +789,26 @@ def test_mask_texcoord_n_and_ktx2(tmp_path):
                 (m,) = load_scene(p).meshes
             assert m.uv is None and m.alpha.texture is None
             assert m.alpha.factor == pytest.approx(0.8)
+
+
+def test_points_beside_triangles_are_one_line(tmp_path):
+    pos, faces = _grid(3)
+    b = Builder()
+    acc = b.acc(pos)
+    prims = [{"attributes": {"POSITION": acc}, "indices": b.acc(faces.ravel(), U32)}]
+    prims += [
+        {"attributes": {"POSITION": acc}, "mode": 0},
+        {"attributes": {"POSITION": acc}, "mode": 0},
+    ]
+    b.node(mesh=b.mesh(prims))
+    with pytest.warns(SceneWarning, match=r"2 POINTS primitives skipped \(not surfaces\)") as rec:
+        s = load_scene(b.write(tmp_path / "points.glb"))
+    assert len(rec) == 1 and s.triangle_count == len(faces)
+
+
+def test_instancing_is_bounded(tmp_path, monkeypatch):
+    import app.scene
+
+    monkeypatch.setattr(app.scene, "_MAX_INSTANCED_TRIANGLES", 999)
+    with pytest.raises(SceneError, match=r"node 0 .*125 × 8 = 1000 triangles, more than the 999"):
+        load_scene(make_instanced(tmp_path))

@@ -238,8 +238,9 @@ def _main_menu(app) -> float:
             app.use_start_camera()
         if app.scene.cameras:
             imgui.separator_text("Cameras in the file")
-            for i, cam in enumerate(app.scene.cameras):
-                if imgui.menu_item_simple(f"{i}: {cam.name or 'camera'}##cam{i}"):
+            ids = app.scene.camera_ids or range(len(app.scene.cameras))  # the glTF index
+            for i, (ci, cam) in enumerate(zip(ids, app.scene.cameras, strict=True)):
+                if imgui.menu_item_simple(f"{ci}: {cam.name or 'camera'}##cam{i}"):
                     app.use_file_camera(i)
         imgui.separator()
         imgui.text_disabled("Left-drag orbit · right-drag pan · wheel dolly")
