@@ -346,10 +346,10 @@ def make_fan(d: Path) -> Path:
     return b.write(d / "fan.glb")
 
 
-def make_draco(d: Path, preserve_order: bool = True) -> tuple[Path, np.ndarray, np.ndarray]:
+def make_draco(d: Path, preserve_order: bool = True, shape=None, name=None, lift=0.5):
     import DracoPy
 
-    pos, faces = _grid(8)
+    pos, faces = shape or _grid(8)
     blob = DracoPy.encode(pos, faces, quantization_bits=14, preserve_order=preserve_order)
     uid = next(a["unique_id"] for a in DracoPy.decode(blob).attributes if a["attribute_type"] == 0)
     b = Builder()
@@ -358,18 +358,18 @@ def make_draco(d: Path, preserve_order: bool = True) -> tuple[Path, np.ndarray, 
     i_acc = b.acc(faces.ravel(), U32, data=False)
     prim = {"attributes": {"POSITION": p_acc}, "indices": i_acc}
     prim["extensions"] = {"KHR_draco_mesh_compression": ext}
-    b.node(mesh=b.mesh([prim]), translation=[0, 0.5, 0])
+    b.node(mesh=b.mesh([prim]), translation=[0, lift, 0])
     b.g["extensionsUsed"] = b.g["extensionsRequired"] = ["KHR_draco_mesh_compression"]
-    name = "draco.glb" if preserve_order else "draco_reordered.glb"
+    name = name or ("draco.glb" if preserve_order else "draco_reordered.glb")
     return b.write(d / name), pos, faces
 
 
-def make_meshopt(d: Path) -> tuple[Path, np.ndarray, np.ndarray, np.ndarray]:
+def make_meshopt(d: Path, shape=None, name: str = "meshopt.glb"):
     """EXT_meshopt_compression as gltfpack -cc writes it: attributes, octahedral normals,
     triangle indices, each view in a fallback buffer without data."""
     import meshopt
 
-    pos, faces = _grid(7)
+    pos, faces = shape or _grid(7)
     nrm = pos - [0.5, -1.0, 0.5]
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     b = Builder()
@@ -417,11 +417,13 @@ def make_meshopt(d: Path) -> tuple[Path, np.ndarray, np.ndarray, np.ndarray]:
         "POSITION": b.acc(pos, bufferView=pv),
         "NORMAL": b.acc(nrm, I8, normalized=True, bounds=False, bufferView=nv),
     }
+    if shape is not None:  # the variant of a shape: its normals computed, as the float file's
+        del attrs["NORMAL"]
     prim = {"attributes": attrs, "indices": b.acc(faces.ravel(), U32, bufferView=iv)}
     b.node(mesh=b.mesh([prim]))
     b.g["buffers"][1]["byteLength"] = fallback
     b.g["extensionsUsed"] = b.g["extensionsRequired"] = ["EXT_meshopt_compression"]
-    return b.write(d / "meshopt.glb"), pos, faces, nrm
+    return b.write(d / name), pos, faces, nrm
 
 
 # --------------------------------------------------------------------------------------------
@@ -812,3 +814,49 @@ def test_instancing_is_bounded(tmp_path, monkeypatch):
     monkeypatch.setattr(app.scene, "_MAX_INSTANCED_TRIANGLES", 999)
     with pytest.raises(SceneError, match=r"node 0 .*125 × 8 = 1000 triangles, more than the 999"):
         load_scene(make_instanced(tmp_path))
+
+
+def test_variants_of_one_model_render_alike(tmp_path, capsys):
+    """The same surface as floats, quantized int16, Draco and meshopt: AO within the issue's
+    mean |ΔA| ≤ 2e-3 of the float file's (quantization moves vertices by ≤ 1e-4 m)."""
+    u, v = np.meshgrid(np.linspace(0, 1, 24), np.linspace(0, 1, 24))
+    pos, faces = _grid(24)
+    pos[:, 1] = 0.2 * np.sin(12 * u.ravel()) * np.sin(12 * v.ravel())
+    b = Builder()
+    b.node(
+        mesh=b.mesh(
+            [{"attributes": {"POSITION": b.acc(pos)}, "indices": b.acc(faces.ravel(), U32)}]
+        )
+    )
+    files = {"float": b.write(tmp_path / "float.glb")}
+    b = Builder()
+    q = np.round(pos * 10000).astype(np.int16)
+    b.node(
+        mesh=b.mesh(
+            [{"attributes": {"POSITION": b.acc(q, I16)}, "indices": b.acc(faces.ravel(), U32)}]
+        ),
+        scale=[1e-4] * 3,
+    )
+    b.g["extensionsUsed"] = b.g["extensionsRequired"] = ["KHR_mesh_quantization"]
+    files["quantized"] = b.write(tmp_path / "quantized.glb")
+    files["draco"] = make_draco(tmp_path, False, (pos, faces), "draco_v.glb", lift=0.0)[0]
+    files["meshopt"] = make_meshopt(tmp_path, (pos, faces), "meshopt_v.glb")[0]
+    ao = {}
+    for k, p in files.items():
+        out = tmp_path / f"{k}.npy"
+        argv = [
+            "render",
+            p,
+            "--size",
+            "64x36",
+            "--look-from",
+            "0.5,0.9,1.6",
+            "--look-at",
+            "0.5,0,0.5",
+        ]
+        code, err = _cli([*argv, "--set", "r=0.15", "--out", out], capsys)
+        assert code == 0, err
+        ao[k] = np.load(out)
+    assert ao["float"].min() < 0.7  # the bumps do occlude: a test of something
+    for k in ("quantized", "draco", "meshopt"):
+        assert np.abs(ao[k] - ao["float"]).mean() <= 2e-3, k
