@@ -532,19 +532,28 @@ def _check_structure(path: Path, gltf: dict) -> None:
             )
 
 
-def _quat_matrix(q) -> np.ndarray:
-    x, y, z, w = (float(c) for c in q)
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if n == 0.0 or not math.isfinite(n):
-        return np.eye(3)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array(
+def _quat_matrices(q: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations of (n, 4) quaternions (x, y, z, w), normalised first; a zero or
+    non-finite one is the identity."""
+    q = np.asarray(q, dtype=np.float64).reshape(-1, 4)
+    x, y, z, w = q.T
+    with np.errstate(all="ignore"):
+        n = np.sqrt(x * x + y * y + z * z + w * w)
+    ok = np.isfinite(n) & (n > 0)
+    n = np.where(ok, n, 1.0)
+    unit = (x, y, z, w)
+    x, y, z, w = (np.where(ok, c / n, d) for c, d in zip(unit, (0.0, 0.0, 0.0, 1.0), strict=True))
+    return np.stack(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
         ]
-    )
+    ).transpose(2, 0, 1)
+
+
+def _quat_matrix(q) -> np.ndarray:
+    return _quat_matrices(np.asarray(q, dtype=np.float64))[0]
 
 
 def _node_local_matrix(node: dict) -> np.ndarray:
@@ -1093,18 +1102,7 @@ def _instance_matrices(data: GltfData, node: dict) -> np.ndarray | None:
     t = arrays.get("TRANSLATION", np.zeros((n, 3)))[:n]
     q = arrays.get("ROTATION", np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))[:n]
     s = arrays.get("SCALE", np.ones((n, 3)))[:n]
-    with np.errstate(all="ignore"):
-        length = np.linalg.norm(q, axis=1, keepdims=True)
-        ok = np.isfinite(length) & (length > 0)
-        q = np.where(ok, q / np.where(ok, length, 1.0), [0.0, 0.0, 0.0, 1.0])
-    x, y, z, w = q.T
-    r = np.stack(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    ).transpose(2, 0, 1)  # (n, 3, 3), as _quat_matrix
+    r = _quat_matrices(q)
     m = np.tile(np.eye(4), (n, 1, 1))
     m[:, :3, :3] = r * s[:, None, :]
     m[:, :3, 3] = t
