@@ -34,6 +34,8 @@ _DTYPES = {5120: "<i1", 5121: "<u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0, 5125: 4294967295.0}
 _NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _CHUNK_BIN = 0x004E4942
+# Sizes that only the JSON states (a decoded meshopt view, a sparse-only accessor): bounded.
+_MAX_DECODED = 1 << 31
 _MESHOPT_FILTERS = {
     "NONE": None,
     "OCTAHEDRAL": "OCTAHEDRAL",
@@ -124,6 +126,13 @@ class GltfData:
         off = int(ext.get("byteOffset", 0))
         src = bytes(memoryview(self.buffer(ext["buffer"]))[off : off + int(ext["byteLength"])])
         count, stride = int(ext["count"]), int(ext["byteStride"])
+        length = int(self.gltf["bufferViews"][i]["byteLength"])
+        if count * stride != length or length > _MAX_DECODED:  # a tiny file asking for TBs
+            raise DataError(
+                f"bufferView {i}: EXT_meshopt_compression count × byteStride = "
+                f"{count * stride}, which must equal its byteLength {length} (at most "
+                f"{_MAX_DECODED})"
+            )
         mode, filt = ext.get("mode", "ATTRIBUTES"), ext.get("filter", "NONE")
         if mode not in ("ATTRIBUTES", "TRIANGLES", "INDICES") or filt not in _MESHOPT_FILTERS:
             raise DataError(
@@ -155,7 +164,12 @@ class GltfData:
         dtype, ncomp = np.dtype(_DTYPES[ctype]), _NCOMP[typ]
         if "bufferView" in acc:
             raw = self._strided(acc.get("bufferView"), acc, dtype, ncomp, count)
-        else:
+        else:  # zeros (a sparse-only accessor): the JSON alone sets its size, so bound it
+            if count * ncomp * 8 > _MAX_DECODED:
+                raise DataError(
+                    f"accessor {i}: count {count} without a bufferView is more than this "
+                    f"loader allocates ({_MAX_DECODED} bytes)"
+                )
             raw = np.zeros((count, ncomp), dtype=dtype)
         sparse = acc.get("sparse")
         if isinstance(sparse, dict) and int(sparse.get("count", 0)) > 0:

@@ -1272,6 +1272,8 @@ def load_scene(path: str | Path) -> Scene:
         raise
     except DataError as e:
         raise SceneError(path, str(e), "check the file with the Khronos glTF-Validator") from e
+    except MemoryError as e:
+        raise SceneError(path, "too large to load into this machine's memory") from e
     except ImportError as e:  # a decoder dependency missing from this install
         raise SceneError(
             path,

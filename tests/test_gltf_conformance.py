@@ -860,3 +860,21 @@ def test_variants_of_one_model_render_alike(tmp_path, capsys):
     assert ao["float"].min() < 0.7  # the bumps do occlude: a test of something
     for k in ("quantized", "draco", "meshopt"):
         assert np.abs(ao[k] - ao["float"]).mean() <= 2e-3, k
+
+
+def test_sizes_only_the_json_states_are_bounded(tmp_path):
+    """A sparse-only accessor or a meshopt view claiming terabytes: one line, no allocation."""
+    p = make_morph(tmp_path)
+    g, blob = _read_glb(p)
+    b = Builder()
+    b.g, b.blob = g, bytearray(blob)
+    b.g["accessors"][0]["count"] = 10**12  # the sparse-only morph target
+    with pytest.raises(SceneError, match=r"accessor 0: count 1000000000000 without a bufferView"):
+        load_scene(b.write(tmp_path / "huge.glb"))
+    p = make_meshopt(tmp_path)[0]
+    g, blob = _read_glb(p)
+    b = Builder()
+    b.g, b.blob = g, bytearray(blob)
+    b.g["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["count"] = 10**12
+    with pytest.raises(SceneError, match=r"bufferView 0: EXT_meshopt_compression count × byteS"):
+        load_scene(b.write(tmp_path / "huge.glb"))
