@@ -19,8 +19,10 @@ from app.analysis import ROUNDS  # light: the package's __init__ only
 
 
 def register(sub) -> None:
+    from app.algorithms import ALGOS
     from app.commands.options import add_scene_options
 
+    every = ",".join(ALGOS)  # the registry's methods
     p = sub.add_parser(
         "sweep",
         help="time and score a grid of settings against the ray-traced truth; Pareto front",
@@ -36,9 +38,9 @@ def register(sub) -> None:
     add_scene_options(p)
     p.add_argument(
         "--algo",
-        default="alchemy,vo,hbao",
+        default=every,
         metavar="A,B",
-        help="algorithms, comma-separated (default alchemy,vo,hbao)",
+        help="algorithms, comma-separated (default: every method, " + every + ")",
     )
     p.add_argument(
         "--grid",
@@ -196,8 +198,8 @@ def run(args) -> int:
     finally:
         ctx.release()
     with folder.writing() as written:
-        paths = sweep.write_outputs(result, args.out)
-    folder.finish([*written, *paths.values()])
+        paths = {k: folder.final(p) for k, p in sweep.write_outputs(result, folder.path).items()}
+    folder.finish(written)
     m = result.meta
     for algo, combo, why in result.skipped:
         print(f"skipped {algo} {combo}: {why}", file=sys.stderr)

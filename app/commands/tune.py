@@ -12,7 +12,8 @@ out/tuned-<scene>.json) gets an engine preset (docs/presets.md) of the answer wi
 fit, ``<out stem>.shipped-tone.json`` the answer without it, and ``<out stem>.report.json``
 every setting measured. VO and HBAO are not preset fields, so for them ``--out`` gets a plain
 JSON of the values. ``ao_scale`` is not a preset field either: a half-resolution answer is
-recorded under the preset's ``extensions``. Exit status 1 when neither answer meets the goal
+recorded under the preset's ``extensions``. The three files are replaced together or not at
+all (app/fileio.py ``together``). Exit status 1 when neither answer meets the goal
 (the files are still written, with ``"met": false``).
 """
 
@@ -26,7 +27,7 @@ from app.analysis import ROUNDS  # light: the package's __init__ only
 
 
 def register(sub) -> None:
-    from app.algorithms import ALGOS
+    from app.algorithms import ALGOS, PRIMARY
     from app.commands.options import add_scene_options
     from app.commands.sweep import add_truth_options
 
@@ -60,7 +61,7 @@ def register(sub) -> None:
         help="start from the shipped preset presets/NAME.json (e.g. geforce580-medium, "
         "xbox360); its other fields stay fixed",
     )
-    p.add_argument("--algo", default="alchemy", choices=ALGOS)
+    p.add_argument("--algo", default=PRIMARY.name, choices=ALGOS)
     p.add_argument(
         "--views",
         type=int,
@@ -243,7 +244,10 @@ def run(args) -> int:
     finally:
         ctx.release()
     print(tune.summary(result))
-    written = write_results(result, out, args, force=args.force)
+    from app.fileio import together
+
+    with together():  # the three files are all of this run, or all of the previous one
+        written = write_results(result, out, args, force=args.force)
     for path in written:
         print(path)
     return 0 if result.fitted.met or result.shipped.met else 1
@@ -252,7 +256,7 @@ def run(args) -> int:
 def write_results(result, out: Path, args=None, force: bool = False) -> list[Path]:
     """The answers as presets (Alchemy) or plain JSON, and the report; returns the paths."""
     from app import presets
-    from app.algorithms import SHARED_LATTICE, owner_of
+    from app.algorithms import REGISTRY, SHARED_LATTICE, owner_of
     from app.fileio import atomic_write_text
 
     out = Path(out)
@@ -284,7 +288,7 @@ def write_results(result, out: Path, args=None, force: bool = False) -> list[Pat
             "truth": m.get("truth", "world"),
             "thickness": m.get("thickness"),
         }
-        if result.algo == "alchemy":
+        if REGISTRY[result.algo].preset:  # an engine preset holds its settings
             platform = getattr(args, "platform", None) if args is not None else None
             doc = presets.document(
                 ans.params,
