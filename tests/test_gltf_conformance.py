@@ -364,6 +364,43 @@ def make_draco(d: Path, preserve_order: bool = True, shape=None, name=None, lift
     return b.write(d / name), pos, faces
 
 
+def _meshopt_view(b: Builder, rows: np.ndarray, count: int, stride: int, mode: str, filt=None, **v):
+    """A bufferView compressed by meshoptimizer's encoder into buffer 0, its placeholder in
+    buffer 1 (the fallback buffer without data, made on first use)."""
+    import meshopt
+
+    if len(b.g["buffers"]) == 1:
+        ext = {"EXT_meshopt_compression": {"fallback": True}}
+        b.g["buffers"].append({"byteLength": 0, "extensions": ext})
+        b.g["extensionsUsed"] = b.g["extensionsRequired"] = ["EXT_meshopt_compression"]
+    enc = meshopt.encode_gltf_buffer(rows, mode)
+    while len(b.blob) % 4:
+        b.blob.append(0)
+    ext = {
+        "buffer": 0,
+        "byteOffset": len(b.blob),
+        "byteLength": len(enc),
+        "byteStride": stride,
+        "count": count,
+        "mode": mode,
+    }
+    if filt:
+        ext["filter"] = filt
+    b.blob.extend(enc)
+    fallback = b.g["buffers"][1]
+    b.g["bufferViews"].append(
+        {
+            "buffer": 1,
+            "byteOffset": fallback["byteLength"],
+            "byteLength": count * stride,
+            **v,
+            "extensions": {"EXT_meshopt_compression": ext},
+        }
+    )
+    fallback["byteLength"] += count * stride
+    return len(b.g["bufferViews"]) - 1
+
+
 def make_meshopt(d: Path, shape=None, name: str = "meshopt.glb"):
     """EXT_meshopt_compression as gltfpack -cc writes it: attributes, octahedral normals,
     triangle indices, each view in a fallback buffer without data."""
@@ -373,46 +410,11 @@ def make_meshopt(d: Path, shape=None, name: str = "meshopt.glb"):
     nrm = pos - [0.5, -1.0, 0.5]
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     b = Builder()
-    b.g["buffers"].append(
-        {"byteLength": 0, "extensions": {"EXT_meshopt_compression": {"fallback": True}}}
-    )
-    fallback = 0
-
-    def compressed(
-        rows: np.ndarray, count: int, stride: int, mode: str, filt: str | None = None, **v
-    ):
-        nonlocal fallback
-        enc = meshopt.encode_gltf_buffer(rows, mode)
-        while len(b.blob) % 4:
-            b.blob.append(0)
-        ext = {
-            "buffer": 0,
-            "byteOffset": len(b.blob),
-            "byteLength": len(enc),
-            "byteStride": stride,
-            "count": count,
-            "mode": mode,
-        }
-        if filt:
-            ext["filter"] = filt
-        b.blob.extend(enc)
-        b.g["bufferViews"].append(
-            {
-                "buffer": 1,
-                "byteOffset": fallback,
-                "byteLength": count * stride,
-                **v,
-                "extensions": {"EXT_meshopt_compression": ext},
-            }
-        )
-        fallback += count * stride
-        return len(b.g["bufferViews"]) - 1
-
     n = len(pos)
-    pv = compressed(pos.view(np.uint8).reshape(n, 12), n, 12, "ATTRIBUTES", byteStride=12)
+    pv = _meshopt_view(b, pos.view(np.uint8).reshape(n, 12), n, 12, "ATTRIBUTES", byteStride=12)
     oct_rows = meshopt.encode_filter_oct(np.c_[nrm, np.zeros(n)].astype(np.float32), 4, 8)
-    nv = compressed(oct_rows, n, 4, "ATTRIBUTES", "OCTAHEDRAL", byteStride=4)
-    iv = compressed(faces.ravel().astype(np.uint32), faces.size, 4, "TRIANGLES")
+    nv = _meshopt_view(b, oct_rows, n, 4, "ATTRIBUTES", "OCTAHEDRAL", byteStride=4)
+    iv = _meshopt_view(b, faces.ravel().astype(np.uint32), faces.size, 4, "TRIANGLES")
     attrs = {
         "POSITION": b.acc(pos, bufferView=pv),
         "NORMAL": b.acc(nrm, I8, normalized=True, bounds=False, bufferView=nv),
@@ -421,9 +423,43 @@ def make_meshopt(d: Path, shape=None, name: str = "meshopt.glb"):
         del attrs["NORMAL"]
     prim = {"attributes": attrs, "indices": b.acc(faces.ravel(), U32, bufferView=iv)}
     b.node(mesh=b.mesh([prim]))
-    b.g["buffers"][1]["byteLength"] = fallback
-    b.g["extensionsUsed"] = b.g["extensionsRequired"] = ["EXT_meshopt_compression"]
     return b.write(d / name), pos, faces, nrm
+
+
+def make_meshopt_instanced(d: Path) -> Path:
+    """gltfpack's instancing: EXPONENTIAL-filtered translations and positions, QUATERNION-
+    filtered rotations (int16 normalized), INDICES-mode indices."""
+    import meshopt
+
+    pos, faces = _grid(4)
+    rng = np.random.default_rng(5)
+    k = 20
+    t = rng.uniform(-3, 3, (k, 3)).astype(np.float32)
+    q = rng.normal(size=(k, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    b = Builder()
+    n = len(pos)
+    pv = _meshopt_view(
+        b, meshopt.encode_filter_exp(pos, 15), n, 12, "ATTRIBUTES", "EXPONENTIAL", byteStride=12
+    )
+    tv = _meshopt_view(b, meshopt.encode_filter_exp(t, 15), k, 12, "ATTRIBUTES", "EXPONENTIAL")
+    qv = _meshopt_view(
+        b, meshopt.encode_filter_quat(q.astype(np.float32), 8, 12), k, 8, "ATTRIBUTES", "QUATERNION"
+    )
+    iv = _meshopt_view(b, faces.ravel().astype(np.uint32), faces.size, 4, "INDICES")
+    prim = {
+        "attributes": {"POSITION": b.acc(pos, bufferView=pv)},
+        "indices": b.acc(faces.ravel(), U32, bufferView=iv),
+    }
+    ext = {
+        "attributes": {
+            "TRANSLATION": b.acc(t, bufferView=tv),
+            "ROTATION": b.acc(q, I16, normalized=True, bufferView=qv),
+        }
+    }
+    b.node(mesh=b.mesh([prim]), extensions={"EXT_mesh_gpu_instancing": ext})
+    b.g["extensionsUsed"] = [*b.g["extensionsUsed"], "EXT_mesh_gpu_instancing"]
+    return b.write(d / "meshopt_instanced.glb")
 
 
 # --------------------------------------------------------------------------------------------
@@ -528,6 +564,27 @@ def test_draco_reordered(tmp_path):
         )
 
     assert area(m.positions, m.indices) == pytest.approx(area(src, faces), rel=1e-3)
+
+
+def test_meshopt_filters_and_instancing(tmp_path):
+    """Decoded against what was encoded: exponential filter (15-bit mantissas: ~3e-5
+    relative), quaternion filter (12 bits: ~1e-3 rad, so ≤ 2e-3 m on this 1.1 m patch; 6e-4
+    measured), indices mode."""
+    p = make_meshopt_instanced(tmp_path)
+    (m,) = _quiet(p).meshes
+    g, blob = _read_glb(p)
+    pos, faces = _grid(4)
+    rng = np.random.default_rng(5)
+    t = rng.uniform(-3, 3, (20, 3)).astype(np.float32)
+    q = rng.normal(size=(20, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    want = np.concatenate([pos @ _rot(qi).T + ti for qi, ti in zip(q, t, strict=True)])
+    np.testing.assert_allclose(m.positions, want, atol=2e-3)
+    assert m.triangle_count == 20 * len(faces)
+
+
+def _rot(q) -> np.ndarray:
+    return oracle_local({"rotation": list(q)})[:3, :3]
 
 
 def _canonical(tri: np.ndarray) -> np.ndarray:
@@ -677,6 +734,7 @@ MAKERS = {
     "fan": make_fan,
     "draco": lambda d: make_draco(d)[0],
     "meshopt": lambda d: make_meshopt(d)[0],
+    "meshopt_instanced": make_meshopt_instanced,
     "cameras": make_cameras,
 }
 
