@@ -110,7 +110,8 @@ class GltfData:
         """The bytes of buffer view ``i`` (meshopt-decoded when it is compressed)."""
         if i not in self._views:
             v = self.gltf["bufferViews"][i]
-            mo = (v.get("extensions") or {}).get("EXT_meshopt_compression")
+            exts = v.get("extensions") or {}  # KHR_: the ratified name of the same layout
+            mo = exts.get("EXT_meshopt_compression") or exts.get("KHR_meshopt_compression")
             if isinstance(mo, dict):
                 self._views[i] = memoryview(self._meshopt(i, mo))
             else:
