@@ -23,6 +23,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "app.interrupts",
             "app.camera",
             "app.camera_path",
+            "app.gltf_data",
             "app.scene",
             "app.synthetic",
             "app.presets",
