@@ -27,6 +27,7 @@ COMMAND_MODULES: list[str] = [
     "app.commands.sweep",
     "app.commands.tune",
     "app.commands.errors",
+    "app.commands.regress",
 ]
 # Where `aostudio` with no arguments writes the default scene's sheet (relative to the
 # current folder).

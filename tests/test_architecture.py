@@ -36,6 +36,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("views", ("app.views",)),
     ("analysis", ("app.analysis",)),
     ("frontend", ("app.frontend",)),
+    ("batch", ("app.batch",)),
     ("gui", ("app.gui",)),
     # The GUI self-test is an entry point (python -m app.gui.selftest) that parses the gui
     # command's own options; nothing imports it.

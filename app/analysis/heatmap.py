@@ -106,8 +106,11 @@ def signed_error_map(
     mask: np.ndarray | None = None,
     vmax: float = 0.25,
     colour_bar: bool = True,
+    title: str = "estimate − truth",
+    ends: tuple[str, str] = ("too dark", "too light"),
 ) -> np.ndarray:
-    """(h, w′, 3) uint8 map of estimate − truth over [−vmax, vmax] (clipped), with a bar."""
+    """(h, w′, 3) uint8 map of estimate − truth over [−vmax, vmax] (clipped), with a bar
+    titled ``title`` and the words ``ends`` = (negative, positive) beside it."""
     e = np.asarray(estimate, np.float64)
     t = np.asarray(truth, np.float64)
     if e.shape != t.shape or e.ndim != 2:
@@ -120,9 +123,7 @@ def signed_error_map(
     if not colour_bar:
         return img
     ticks = [-vmax, -vmax / 2, 0.0, vmax / 2, vmax]
-    return _with_bar(
-        img, DIVERGING, -vmax, vmax, ticks, "estimate − truth", ("too dark", "too light")
-    )
+    return _with_bar(img, DIVERGING, -vmax, vmax, ticks, title, ends)
 
 
 def value_map(
