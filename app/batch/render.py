@@ -169,14 +169,10 @@ def _preset_file(text: str) -> Path:
 
 
 def renderer() -> str:
-    """This process's GL renderer string (a context opened and closed for the question)."""
-    from app.gl.context import create_context, renderer_name
+    """This worker thread's GL renderer string (opening its context, which it then keeps)."""
+    from app.gl.context import renderer_name
 
-    ctx = create_context()
-    try:
-        return renderer_name(ctx)
-    finally:
-        ctx.release()
+    return renderer_name(_state().ctx)
 
 
 def _jsonable(value):
@@ -189,11 +185,7 @@ def _jsonable(value):
 
 def render_unit(task: Task) -> UnitResult:
     """Render one unit's views (float32: A for raw and filtered, lit as RGB in [0, 1])."""
-    from app.frontend import resolve_camera, resolve_params
     from app.gl.context import renderer_name
-    from app.gl.programs import ShaderCompileError
-    from app.gl.shader_source import ShaderSourceError
-    from app.pipeline import Pipeline
     from app.presets import generator
 
     t0 = time.perf_counter()
@@ -208,6 +200,22 @@ def render_unit(task: Task) -> UnitResult:
         "worker": f"{socket.gethostname()}:{os.getpid()}",
         "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
     }
+    # Current for the render, the previous context current again after: another context
+    # created in this thread meanwhile (a test's, a second command's) must not leave ours idle.
+    with st.ctx:
+        _render(task, st, out, notes)
+    out.seconds = time.perf_counter() - t0
+    json.dumps(out.provenance)  # fail here, on the worker, if it cannot be written later
+    return out
+
+
+def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
+    from app.frontend import resolve_camera, resolve_params
+    from app.gl.programs import ShaderCompileError
+    from app.gl.shader_source import ShaderSourceError
+    from app.pipeline import Pipeline
+
+    unit = task.unit
     stage = "scene"
     try:
         scene = _scene(st, unit.scene)
@@ -239,6 +247,3 @@ def render_unit(task: Task) -> UnitResult:
         out.error, out.error_kind = f"{type(exc).__name__}: {exc}", stage
         if stage == "shader":
             out.error_kind = "render"
-    out.seconds = time.perf_counter() - t0
-    json.dumps(out.provenance)  # fail here, on the worker, if it cannot be written later
-    return out
