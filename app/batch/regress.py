@@ -78,6 +78,7 @@ class CaseOutcome:
     error: str | None = None
     new: np.ndarray | None = None
     baseline: np.ndarray | None = None
+    provenance: dict = field(default_factory=dict)  # of the new render
 
     @property
     def passed(self) -> bool:
@@ -140,7 +141,7 @@ def judge(
         for view in unit.views:
             cid = unit.case_id(view)
             tol = manifest.tolerance_for(cid)
-            case = CaseOutcome(cid, unit.id, view, PASS, tol)
+            case = CaseOutcome(cid, unit.id, view, PASS, tol, provenance=res.provenance)
             if res.error is not None:
                 case.status, case.error = ERROR, res.error
                 case.metrics = {"kind": res.error_kind}

@@ -106,6 +106,7 @@ def _state():
         _local.ctx = create_context()
         _local.programs = {}  # shader digest → ProgramCache
         _local.scenes = OrderedDict()  # (path, mtime, size) → Scene
+        _local.pipelines = OrderedDict()  # (scene key, shader digest) → Pipeline
     return _local
 
 
@@ -143,6 +144,7 @@ def _programs(st, shaders: ShaderSet):
 
 
 def _scene(st, path: Path):
+    """(key, scene): loaded once per worker thread while its next tasks use it."""
     from app.frontend import load_scene_arg
 
     stat = path.stat()
@@ -154,7 +156,30 @@ def _scene(st, path: Path):
         while len(st.scenes) > SCENES_KEPT:
             st.scenes.popitem(last=False)
     st.scenes.move_to_end(key)
-    return scene
+    return key, scene
+
+
+def _pipeline(st, scene_key, scene, shaders: ShaderSet, size, params):
+    """A pipeline for the scene and shader set, kept between tasks: its mesh buffers are
+    uploaded once, and a new size or parameter set only reallocates targets or recompiles
+    (through the program cache) as Pipeline.set_params and resize decide."""
+    from app.pipeline import Pipeline
+
+    key = (scene_key, shaders.digest)
+    pipe = st.pipelines.pop(key, None)
+    if pipe is None:
+        pipe = Pipeline(st.ctx, scene, size, params, programs=_programs(st, shaders))
+    else:
+        pipe.set_params(params)
+        if tuple(pipe.size) != tuple(size):
+            pipe.resize(size)
+    return key, pipe
+
+
+def _keep(st, key, pipe) -> None:
+    st.pipelines[key] = pipe
+    while len(st.pipelines) > SCENES_KEPT:
+        st.pipelines.popitem(last=False)[1].release()
 
 
 def _preset_file(text: str) -> Path:
@@ -169,7 +194,11 @@ def _preset_file(text: str) -> Path:
 
 
 def renderer() -> str:
-    """This worker thread's GL renderer string (opening its context, which it then keeps)."""
+    """This worker thread's GL renderer string. Readies the worker on the way: opens its
+    context (which it then keeps) and imports what a render needs (trimesh, the passes)."""
+    import app.frontend  # noqa: F401
+    import app.pipeline  # noqa: F401
+    import app.scene  # noqa: F401
     from app.gl.context import renderer_name
 
     return renderer_name(_state().ctx)
@@ -213,12 +242,11 @@ def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
     from app.frontend import resolve_camera, resolve_params
     from app.gl.programs import ShaderCompileError
     from app.gl.shader_source import ShaderSourceError
-    from app.pipeline import Pipeline
 
     unit = task.unit
     stage = "scene"
     try:
-        scene = _scene(st, unit.scene)
+        scene_key, scene = _scene(st, unit.scene)
         stage = "setup"
         cam = unit.camera
         camera = resolve_camera(
@@ -230,7 +258,7 @@ def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
         out.provenance["params"] = {k: _jsonable(v) for k, v in dict(params).items()}
         out.provenance["notices"] = notes
         stage = "shader"
-        pipe = Pipeline(st.ctx, scene, unit.size, params, programs=_programs(st, task.shaders))
+        key, pipe = _pipeline(st, scene_key, scene, task.shaders, unit.size, params)
         try:
             pipe.render(camera, algos=(unit.method,))
             for view in unit.views:
@@ -239,8 +267,10 @@ def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
                 else:
                     img = pipe.read_ao(view, algo=unit.method)
                 out.images[view] = np.ascontiguousarray(img, dtype=np.float32)
-        finally:
-            pipe.release()
+        except BaseException:
+            pipe.release()  # a half-configured pipeline is not kept
+            raise
+        _keep(st, key, pipe)
     except (ShaderCompileError, ShaderSourceError) as exc:
         out.error, out.error_kind = str(exc), "shader"
     except Exception as exc:  # noqa: BLE001 (one broken case must not end a library's run)

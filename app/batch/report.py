@@ -99,6 +99,8 @@ def write_report(folder: Path, cases: list[CaseOutcome], meta: dict) -> dict:
                 "error": c.error,
                 "error_kind": c.metrics.get("kind") if c.status == ERROR else None,
                 "images": pics,
+                "worker": c.provenance.get("worker"),
+                "params": c.provenance.get("params"),
             }
         )
     counts = {s: sum(1 for c in cases if c.status == s) for s in (PASS, FAIL, ERROR, MISSING)}
@@ -120,7 +122,7 @@ a{color:#8cf} .case{margin:18px 0;padding:10px;background:#202026;border-radius:
 .case img{image-rendering:pixelated;margin-right:8px;vertical-align:top}
 .fig{display:inline-block;margin-right:6px} .fig div{color:#aab;font-size:12px}
 pre{white-space:pre-wrap;color:#fbb;background:#2a1f22;padding:8px;border-radius:4px}
-.summary span{margin-right:16px} .bad{color:#f77} .good{color:#7c7}
+.hidepass tr.pass{display:none} .summary span{margin-right:16px} .bad{color:#f77} .good{color:#7c7}
 """
 _JS = """
 function sortBy(col, numeric){
@@ -227,8 +229,10 @@ def _html(doc: dict) -> str:
 <div class="summary"><span>{s["cases"]} cases</span><span class="good">{s["pass"]} pass</span>
 <span class="bad">{s["fail"]} fail</span><span class="bad">{s["error"]} error</span>
 <span class="bad">{s["missing"]} missing</span> {verdict}</div>
-<p class="meta">ΔA = new − baseline (lit: RGB in [0, 1]). Click a column to sort.
-Red in a heat map: the new image is darker; blue: lighter.</p>
+<p class="meta">ΔA = new − baseline (lit: RGB in [0, 1]). Click a column to sort; a failing
+case's name leads to its pictures. Red in a heat map: the new image is darker; blue: lighter.
+<label><input type="checkbox" onchange="document.body.classList.toggle('hidepass',this.checked)">
+hide passing cases</label></p>
 <table id="cases"><thead><tr>{ths}</tr></thead><tbody>
 {"".join(trs)}
 </tbody></table>

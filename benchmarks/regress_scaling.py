@@ -1,0 +1,175 @@
+"""How `aostudio regress check` scales with Dask workers: the same manifest rendered with 1
+worker (in process) and with a local cluster of 2 workers, alternating, in one run.
+
+    PYTHONPATH=. python3 benchmarks/regress_scaling.py [--manifest docs/regress-example.toml]
+        [--workers 1,2] [--rounds 2] [--out benchmarks/regress_scaling.md]
+        [--plot docs/img/regress_scaling.png]
+
+Each round renders every unit of the manifest once per worker count, without the render cache
+(as `--no-cache`), after a warm-up that opens every worker's EGL context and loads nothing
+else; the time is wall time around the rendering and its return to the client (what a check
+spends beyond that, judging and writing the report, is the same for every worker count and
+small). The cluster is started before its rounds and not timed. Each worker count gets
+LP_NUM_THREADS = cores / workers (app/batch/executor.py), as regress gives it; the
+in-process run gets every core. The load
+average before and after each measurement is recorded: on a machine shared with other work
+the numbers are noisy, and the note says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from app import ROOT
+from app.batch.executor import cores, open_executor
+from app.batch.manifest import load
+from app.batch.regress import render_all, tasks_for
+from app.batch.render import read_shaders, renderer
+from app.fileio import atomic_write_text
+from app.presets import generator
+from app.views import _font, write_png
+
+
+def cpu_name() -> str:
+    try:
+        for line in open("/proc/cpuinfo", encoding="ascii", errors="replace"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "?"
+
+
+def measure(manifest, workers: int, rounds: int):
+    """(render times, load averages, executor, startup seconds: the cluster and its warm-up)."""
+    shaders = read_shaders()
+    t0 = time.perf_counter()
+    ex = open_executor(workers)
+    try:
+        name = sorted(set(ex.run_everywhere(renderer)))[0]
+        startup = time.perf_counter() - t0
+        tasks = tasks_for(manifest, shaders, name, generator())
+        times, loads = [], []
+        for _ in range(rounds):
+            before = os.getloadavg()
+            t0 = time.perf_counter()
+            results = render_all(tasks, ex, use_cache=False, progress=False, say=lambda _m: None)
+            times.append(time.perf_counter() - t0)
+            loads.append((before, os.getloadavg()))
+            bad = [r for r in results.values() if r.error]
+            if bad:
+                raise SystemExit(
+                    f"{len(bad)} renders failed, e.g. {bad[0].unit_id}: {bad[0].error}"
+                )
+        return times, loads, ex.description, startup
+    finally:
+        ex.close()
+
+
+def plot(rows, title: str, note: str, path: Path) -> None:
+    """Renders per second against workers, one dot per round and the median as a bar."""
+    w, h, left, bottom, top = 640, 400, 70, 60, 50
+    img = Image.new("RGB", (w, h), (24, 24, 28))
+    d = ImageDraw.Draw(img)
+    font, small = _font(15), _font(12)
+    best = max(max(r["rates"]) for r in rows) * 1.15
+    plot_w, plot_h = w - left - 30, h - top - bottom
+    d.text((left, 12), title, fill=(240, 240, 240), font=font)
+    for k in range(6):
+        v = best * k / 5
+        y = top + plot_h - plot_h * k / 5
+        d.line([left, y, left + plot_w, y], fill=(50, 50, 58))
+        d.text((8, y - 8), f"{v:.2f}", fill=(170, 170, 180), font=small)
+    d.text((8, top - 22), "renders/s", fill=(170, 170, 180), font=small)
+    slot = plot_w / len(rows)
+    for i, r in enumerate(rows):
+        cx = left + slot * (i + 0.5)
+        med = statistics.median(r["rates"])
+        y = top + plot_h - plot_h * med / best
+        d.rectangle([cx - 40, y, cx + 40, top + plot_h], fill=(31, 119, 180))
+        for v in r["rates"]:
+            yy = top + plot_h - plot_h * v / best
+            d.ellipse([cx - 4 + 50, yy - 4, cx + 4 + 50, yy + 4], fill=(240, 240, 240))
+        d.text((cx - 40, y - 20), f"{med:.2f}/s ×{med / statistics.median(rows[0]['rates']):.2f}",
+               fill=(240, 240, 240), font=small)  # fmt: skip
+        d.text((cx - 40, top + plot_h + 8), f"{r['workers']} worker(s)", fill=(240, 240, 240),
+               font=small)  # fmt: skip
+    d.text((left, h - 26), note, fill=(170, 170, 180), font=small)
+    write_png(np.asarray(img), path)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--manifest", type=Path, default=ROOT / "docs" / "regress-example.toml")
+    ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "regress_scaling.md")
+    ap.add_argument("--plot", type=Path, default=ROOT / "docs" / "img" / "regress_scaling.png")
+    args = ap.parse_args(argv)
+    # The in-process run (1 worker) gets every core, as a user's shell would give it; the
+    # cluster's workers get their share from the executor whatever this says.
+    os.environ["LP_NUM_THREADS"] = str(cores())
+    manifest = load(args.manifest)
+    counts = [int(x) for x in args.workers.split(",")]
+    rows = []
+    for n in counts:
+        print(f"{n} worker(s): {len(manifest.units)} renders × {args.rounds} rounds…", flush=True)
+        times, loads, where, startup = measure(manifest, n, args.rounds)
+        rates = [len(manifest.units) / t for t in times]
+        rows.append(
+            {"workers": n, "times": times, "rates": rates, "loads": loads, "where": where}
+            | {"startup": startup}
+        )
+        print(f"  {where}: " + ", ".join(f"{t:.1f} s" for t in times), flush=True)
+    base = statistics.median(rows[0]["times"])
+    shown = args.manifest.resolve()
+    shown = shown.relative_to(ROOT) if shown.is_relative_to(ROOT) else shown
+    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [
+        "# regress check: scaling with Dask workers",
+        "",
+        f"{when} · `{shown}` "
+        f"({len(manifest.units)} renders, {len(manifest.case_ids)} cases) · {cpu_name()}, "
+        f"{cores()} cores · {renderer()} · Python {platform.python_version()}",
+        "",
+        "Wall time to render every unit and return it to the client (no render cache), "
+        f"{args.rounds} rounds per worker count after warm-up; start-up = starting the "
+        "cluster and readying each worker (its EGL context, its imports), paid once per "
+        "command; load average (1 min) before → after each round. Other processes shared "
+        "the machine: read the load average.",
+        "",
+        "| workers | executor | start-up (s) | rounds (s) | median (s) | renders/s | speed-up "
+        "| load avg |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        med = statistics.median(r["times"])
+        la = ", ".join(f"{a[0]:.1f}→{b[0]:.1f}" for a, b in r["loads"])
+        lines.append(
+            f"| {r['workers']} | {r['where']} | {r['startup']:.1f} | "
+            f"{', '.join(f'{t:.1f}' for t in r['times'])} | "
+            f"{med:.1f} | {len(manifest.units) / med:.2f} | ×{base / med:.2f} | {la} |"
+        )
+    text = "\n".join(lines) + "\n"
+    atomic_write_text(args.out, text)
+    loads = [b[0] for r in rows for a, b in r["loads"]]
+    note = f"{cpu_name()[:40]}, {cores()} cores; load avg {min(loads):.1f}–{max(loads):.1f}"
+    sizes = ", ".join(sorted({f"{u.size[0]}x{u.size[1]}" for u in manifest.units}))
+    title = f"regress check, {len(manifest.units)} renders at {sizes} ({renderer().split()[0]})"
+    plot(rows, title, note, args.plot)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
