@@ -38,12 +38,17 @@ class Executor:
     description = "in process"
     workers = 1
 
-    def map(self, fn: Callable, items: Sequence, label: str, progress=None) -> Iterator[Any]:
-        bar = progress_bar(len(items), label, enabled=progress, unit="render")
+    def map(
+        self, fn: Callable, items: Sequence, label: str, progress=None, weight=None
+    ) -> Iterator[Any]:
+        """``fn(item)`` for each item, yielded as each finishes; the bar counts
+        ``weight(item)`` per item (default 1)."""
+        weight = weight or (lambda _item: 1)
+        bar = progress_bar(sum(weight(i) for i in items), label, enabled=progress, unit="render")
         try:
             for item in items:
                 result = fn(item)
-                bar.update()
+                bar.update(weight(item))
                 yield result
         finally:
             bar.close()
@@ -63,15 +68,19 @@ class DaskExecutor(Executor):
         self.description = description
         self.workers = len(client.scheduler_info().get("workers", {})) or 1
 
-    def map(self, fn: Callable, items: Sequence, label: str, progress=None) -> Iterator[Any]:
+    def map(
+        self, fn: Callable, items: Sequence, label: str, progress=None, weight=None
+    ) -> Iterator[Any]:
         from distributed import as_completed
 
-        bar = progress_bar(len(items), label, enabled=progress, unit="render")
+        weight = weight or (lambda _item: 1)
+        bar = progress_bar(sum(weight(i) for i in items), label, enabled=progress, unit="render")
         futures = [self.client.submit(fn, item, pure=False) for item in items]
+        sizes = {f.key: weight(i) for f, i in zip(futures, items, strict=True)}
         try:
             for fut in as_completed(futures):
                 result = fut.result()
-                bar.update()
+                bar.update(sizes[fut.key])
                 yield result
         finally:
             bar.close()

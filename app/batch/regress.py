@@ -19,9 +19,11 @@ import numpy as np
 from app.batch import store
 from app.batch.executor import Executor
 from app.batch.manifest import Manifest, Tolerance
-from app.batch.render import ShaderSet, Task, UnitResult, render_unit
+from app.batch.render import ShaderSet, Task, UnitResult, render_unit, render_units
 
 PASS, FAIL, ERROR, MISSING = "pass", "fail", "error", "missing"
+CHUNKS_PER_WORKER = 4  # tasks per worker: enough to balance uneven scenes, few round trips
+MAX_CHUNK = 32  # renders per task at most: the progress bar and a Ctrl-C see each task end
 
 
 def tasks_for(manifest: Manifest, shaders: ShaderSet, renderer: str, tool) -> list[Task]:
@@ -59,11 +61,25 @@ def render_all(
         )
     if todo:
         say(f"rendering {len(todo)} on {executor.description}")
-    for res in executor.map(render_unit, todo, "regress", progress=progress):
-        if use_cache:
-            store.store(res)
-        results[res.unit_id] = res
+    if executor.workers == 1:
+        done = ([r] for r in executor.map(render_unit, todo, "regress", progress=progress))
+    else:
+        done = executor.map(
+            render_units, chunks(todo, executor.workers), "regress", progress=progress, weight=len
+        )
+    for batch in done:
+        for res in batch:
+            if use_cache:
+                store.store(res)
+            results[res.unit_id] = res
     return results
+
+
+def chunks(tasks: list[Task], workers: int) -> list[list[Task]]:
+    """Consecutive runs of tasks (the manifest's order keeps a scene's renders together, so a
+    worker loads each scene of its run once), about CHUNKS_PER_WORKER per worker."""
+    size = max(1, min(MAX_CHUNK, -(-len(tasks) // (workers * CHUNKS_PER_WORKER))))
+    return [tasks[i : i + size] for i in range(0, len(tasks), size)]
 
 
 @dataclass

@@ -212,6 +212,12 @@ def _jsonable(value):
     return value
 
 
+def render_units(tasks: list[Task]) -> list[UnitResult]:
+    """Several renders in one task: a cluster's round trip per task is milliseconds, and
+    more under load, against a thumbnail render's tens of milliseconds."""
+    return [render_unit(t) for t in tasks]
+
+
 def render_unit(task: Task) -> UnitResult:
     """Render one unit's views (float32: A for raw and filtered, lit as RGB in [0, 1])."""
     from app.gl.context import renderer_name
