@@ -135,7 +135,7 @@ def run_record(args) -> int:
         "executor": where,
     }
     with folder.writing() as written:
-        write_baseline(args.out, meta, ordered)
+        write_baseline(folder.path, meta, ordered)
     folder.finish(written)
     bad = [r for r in ordered if r.error is not None]
     for r in bad:
@@ -175,7 +175,7 @@ def run_check(args) -> int:
     if baseline.get("renderer") and baseline.get("renderer") != name:
         print(f"notice: the baseline was rendered by {baseline['renderer']}, this run by {name}")
     with folder.writing() as written:
-        doc = write_report(args.out, cases, meta)
+        doc = write_report(folder.path, cases, meta)
     folder.finish(written)
     failing = [c for c in cases if not c.passed]
     for c in failing:
