@@ -3,7 +3,7 @@ worker (in process) and with a local cluster of 2 workers, alternating, in one r
 
     PYTHONPATH=. python3 benchmarks/regress_scaling.py [--manifest docs/regress-example.toml]
         [--workers 1,2] [--rounds 2] [--out benchmarks/regress_scaling.md]
-        [--plot docs/img/regress_scaling.png]
+        [--plot benchmarks/regress_scaling.png]
 
 Each round renders every unit of the manifest once per worker count, without the render cache
 (as `--no-cache`), after a warm-up that opens every worker's EGL context and loads nothing
@@ -31,6 +31,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from app import ROOT
+from app.analysis.plot import nice_ticks
 from app.batch.executor import cores, open_executor
 from app.batch.manifest import load
 from app.batch.regress import render_all, tasks_for
@@ -82,14 +83,14 @@ def plot(rows, title: str, note: str, path: Path) -> None:
     img = Image.new("RGB", (w, h), (24, 24, 28))
     d = ImageDraw.Draw(img)
     font, small = _font(15), _font(12)
-    best = max(max(r["rates"]) for r in rows) * 1.15
+    ticks = nice_ticks(0.0, max(max(r["rates"]) for r in rows) * 1.1)
+    best = ticks[-1]
     plot_w, plot_h = w - left - 30, h - top - bottom
     d.text((left, 12), title, fill=(240, 240, 240), font=font)
-    for k in range(6):
-        v = best * k / 5
-        y = top + plot_h - plot_h * k / 5
+    for v in ticks:
+        y = top + plot_h - plot_h * v / best
         d.line([left, y, left + plot_w, y], fill=(50, 50, 58))
-        d.text((8, y - 8), f"{v:.2f}", fill=(170, 170, 180), font=small)
+        d.text((8, y - 8), f"{v:g}", fill=(170, 170, 180), font=small)
     d.text((8, top - 22), "renders/s", fill=(170, 170, 180), font=small)
     slot = plot_w / len(rows)
     for i, r in enumerate(rows):
@@ -102,8 +103,11 @@ def plot(rows, title: str, note: str, path: Path) -> None:
             d.ellipse([cx - 4 + 50, yy - 4, cx + 4 + 50, yy + 4], fill=(240, 240, 240))
         d.text((cx - 40, y - 20), f"{med:.2f}/s ×{med / statistics.median(rows[0]['rates']):.2f}",
                fill=(240, 240, 240), font=small)  # fmt: skip
-        d.text((cx - 40, top + plot_h + 8), f"{r['workers']} worker(s)", fill=(240, 240, 240),
-               font=small)  # fmt: skip
+        if r["workers"] == 1:
+            label = f"1 (in process, {cores()} threads)"
+        else:
+            label = f"{r['workers']} workers × {max(1, cores() // r['workers'])} thread(s)"
+        d.text((cx - 60, top + plot_h + 8), label, fill=(240, 240, 240), font=small)
     d.text((left, h - 26), note, fill=(170, 170, 180), font=small)
     write_png(np.asarray(img), path)
 
@@ -114,7 +118,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "regress_scaling.md")
-    ap.add_argument("--plot", type=Path, default=ROOT / "docs" / "img" / "regress_scaling.png")
+    ap.add_argument("--plot", type=Path, default=ROOT / "benchmarks" / "regress_scaling.png")
     args = ap.parse_args(argv)
     # The in-process run (1 worker) gets every core, as a user's shell would give it; the
     # cluster's workers get their share from the executor whatever this says.

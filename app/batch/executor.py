@@ -141,15 +141,19 @@ def open_executor(workers: int | None = None, scheduler: str | None = None, say=
         return ex
     n = workers or cores()
     share = max(1, cores() // n)
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-        env=_worker_env(share),
-        timeout=CLUSTER_START_S,
-    )
+    try:
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+            env=_worker_env(share),
+            timeout=CLUSTER_START_S,
+        )
+    except BaseException:  # Ctrl-C while the workers start: stop them here, quietly
+        _close_half_started()
+        raise
     try:
         client = Client(cluster)
     except BaseException:
@@ -158,6 +162,19 @@ def open_executor(workers: int | None = None, scheduler: str | None = None, say=
     return DaskExecutor(
         client, cluster, f"local Dask cluster: {n} worker processes × LP_NUM_THREADS={share}"
     )
+
+
+def _close_half_started() -> None:
+    """Close the clusters whose start was cut short (distributed would try at exit and print
+    a traceback about a worker still starting)."""
+    from distributed.deploy.spec import SpecCluster
+
+    for cluster in list(SpecCluster._instances):
+        try:
+            cluster.close(timeout=5)
+        except BaseException:  # noqa: BLE001 (half started: whatever it says, it is going)
+            pass
+        SpecCluster._instances.discard(cluster)
 
 
 @contextmanager
