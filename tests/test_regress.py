@@ -234,3 +234,45 @@ def test_check_without_a_baseline_is_exit_2(tmp_path, capsys, cache):
     )
     err = capsys.readouterr().err
     assert rc == 2 and "--baseline" in err and "regress record" in err
+
+
+def test_measure_gives_the_analytic_errors():
+    import numpy as np
+
+    from app.batch.manifest import Tolerance
+    from app.batch.regress import measure
+
+    base = np.full((10, 20), 0.5, np.float32)
+    new = base.copy()
+    new[:, :5] -= 0.04  # a quarter of the pixels 0.04 darker
+    tol = Tolerance(rmse=0.01, max_abs=0.05, threshold=0.01, fraction=0.3)
+    m, reasons = measure(new, base, tol)
+    assert m["rmse"] == pytest.approx(0.04 * 0.5, abs=1e-6)  # sqrt(0.25 · 0.04²)
+    assert m["max_abs"] == pytest.approx(0.04, abs=1e-6)
+    assert m["fraction"] == pytest.approx(0.25)
+    assert m["signed"] == pytest.approx(-0.01, abs=1e-6)
+    assert (
+        len(reasons) == 2 and reasons[0].startswith("RMSE 0.02 > 0.01") and "darker" in reasons[1]
+    )
+    assert measure(new, base, Tolerance(0.03, 0.05, 0.01, 0.3))[1] == []
+    assert measure(new, base, Tolerance(0.03, 0.05, 0.01, 0.2))[1][0].startswith("25 % of pixels")
+    assert "size" in measure(new[:5], base, tol)[1][0]
+
+
+def test_tolerance_overrides_apply_in_order(tmp_path):
+    from app.batch.manifest import load
+
+    extra = ""
+    path = write_manifest(tmp_path, methods=("alchemy", "hbao"), extra=extra)
+    text = path.read_text(encoding="utf-8") + (
+        '[[tolerance.cases]]\nmatch = "*/hbao/*"\nrmse = 0.01\n'
+        '[[tolerance.cases]]\nmatch = "*/raw"\nrmse = 0.02\nmax_abs = 0.2\n'
+    )
+    path.write_text(text, encoding="utf-8")
+    m = load(path)
+    assert len(m.units) == 4 and len(m.case_ids) == 8
+    t = m.tolerance_for("gear_stage/default/default/alchemy/64x36/filtered")
+    assert (t.rmse, t.max_abs, t.threshold, t.fraction) == (0.001, 0.02, 0.01, 0.001)
+    assert m.tolerance_for("gear_stage/default/default/hbao/64x36/filtered").rmse == 0.01
+    t = m.tolerance_for("gear_stage/default/default/hbao/64x36/raw")
+    assert (t.rmse, t.max_abs) == (0.02, 0.2)  # the later entry wins
