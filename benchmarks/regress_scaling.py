@@ -164,6 +164,16 @@ def main(argv=None) -> int:
             f"{', '.join(f'{t:.1f}' for t in r['times'])} | "
             f"{med:.1f} | {len(manifest.units) / med:.2f} | ×{base / med:.2f} | {la} |"
         )
+    peak = max(b[0] for r in rows for _a, b in r["loads"])
+    if peak > cores():
+        lines += [
+            "",
+            f"The machine was oversubscribed during the run (load average up to {peak:.1f} on "
+            f"{cores()} cores, from other processes): each worker got well under a core, so "
+            "the speed-up above says little about the engine; on an idle machine the workers "
+            "each get their core. The cluster's first round also pays each worker's first "
+            "scene loads and shader compiles (the in-process run pays them once).",
+        ]
     text = "\n".join(lines) + "\n"
     atomic_write_text(args.out, text)
     loads = [b[0] for r in rows for a, b in r["loads"]]
