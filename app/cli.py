@@ -29,6 +29,7 @@ COMMAND_MODULES: list[str] = [
     "app.commands.tune",
     "app.commands.errors",
     "app.commands.motion",
+    "app.commands.regress",
 ]
 # Where `aostudio` with no arguments writes the default scene's sheet (relative to the
 # current folder).
