@@ -72,6 +72,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from app.camera import Camera, fit_to_bounds
+from app.fileio import InputError, read_limited
 from app.gltf_data import DataError, GltfData, triangles
 
 __all__ = [
@@ -220,22 +221,34 @@ class Scene:
 # --------------------------------------------------------------------------------------------
 
 
+# The largest .gltf/.glb (and external buffer) read: the whole file is held in memory.
+MAX_SCENE_BYTES = 2 << 30
+
+
 def _read_gltf_json(path: Path) -> dict:
     if not path.exists():
         raise SceneError(path, "file not found", "check the path")
     if not path.is_file():
-        raise SceneError(path, "not a file")
+        kind = "a folder" if path.is_dir() else "a device, FIFO or socket"
+        raise SceneError(path, f"is {kind}, not a regular file", "give a .gltf or .glb file")
     suffix = path.suffix.lower()
     if suffix not in (".gltf", ".glb"):
         raise SceneError(path, f"unsupported file type '{path.suffix}'", "expected .gltf or .glb")
     try:
         if suffix == ".glb":  # the header and the JSON chunk only: the BIN chunk is mapped later
+            size = path.stat().st_size
+            if size > MAX_SCENE_BYTES:
+                raise InputError(
+                    f"is larger than a scene may be ({MAX_SCENE_BYTES:,} bytes): {size:,} bytes"
+                )
             with open(path, "rb") as f:
                 data = f.read(20)
                 if len(data) == 20 and data[:4] == _GLB_MAGIC:
-                    data += f.read(struct.unpack_from("<I", data, 12)[0])
+                    data += f.read(min(struct.unpack_from("<I", data, 12)[0], size))
         else:
-            data = path.read_bytes()
+            data = read_limited(path, MAX_SCENE_BYTES, "scene")
+    except InputError as e:
+        raise SceneError(path, str(e)) from None
     except OSError as e:
         raise SceneError(path, f"cannot read file ({e.strerror or e})") from e
 
@@ -360,10 +373,17 @@ def _check_external_files(path: Path, gltf: dict) -> None:
             continue
         local = _local_file(path, uri, f"buffer {i}")
         if local is not None and not local.is_file():
+            if local.exists():  # a FIFO or a device: trimesh would block or read forever
+                raise SceneError(path, f"buffer {i} '{uri}' is not a regular file")
             raise SceneError(
                 path,
                 f"missing buffer file '{uri}' (expected at {local})",
                 "copy it next to the .gltf",
+            )
+        if local is not None and local.stat().st_size > MAX_SCENE_BYTES:
+            raise SceneError(
+                path,
+                f"buffer {i} '{uri}' is larger than a scene may be ({MAX_SCENE_BYTES:,} bytes)",
             )
     needed = _mask_image_indices(gltf)
     unused_missing = []
