@@ -9,6 +9,7 @@ import pytest
 from PIL import Image
 
 from app import cli
+from app.algorithms import ALGOS
 
 from conftest import sample_scene
 
@@ -48,7 +49,7 @@ def test_compare_writes_sheet_error_maps_and_metrics(gl, tmp_path, capsys):
     ):
         assert (out / name).is_file(), name
     doc = json.loads((out / "metrics.json").read_text())
-    assert set(doc["methods"]) == {"alchemy", "vo", "hbao"}
+    assert set(doc["methods"]) == set(ALGOS)
     for name, m in doc["methods"].items():
         for key in ("rmse", "mae", "signed_error", "psnr", "ssim"):
             assert isinstance(m[key], float) and np.isfinite(m[key]), (name, key)

@@ -11,6 +11,7 @@ import pytest
 from PIL import Image
 
 from app import cli
+from app.algorithms import ALGOS
 from app.analysis import errors, reference, screen_truth
 from app.camera import Camera
 from app.params import Params
@@ -121,7 +122,7 @@ def test_parts_add_up_to_the_total(make_pipeline):
     scene, cam = wall_on_floor()
     pipe = rendered(make_pipeline, scene, cam, 1.0)
     dec = errors.decompose(pipe, cam, rays=8, rotations=4, say=quiet, progress=False)
-    assert set(dec.methods) == {"alchemy", "vo", "hbao"}
+    assert set(dec.methods) == set(ALGOS)
     for name, m in dec.methods.items():
         total = m.filtered - m.world
         np.testing.assert_allclose(m.maps["total"], total, atol=1e-12)

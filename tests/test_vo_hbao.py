@@ -215,12 +215,12 @@ def test_render_selects_algorithms_and_times_each_pass(make_pipeline):
     with pytest.raises(ValueError, match="must be one of"):
         pipe.render(cam, algos=("ssao",))
     with pytest.raises(ValueError, match="must be one of"):
-        pipe.read_ao(algo="gtao")
+        pipe.read_ao(algo="ssao")
 
 
 def test_guard_band_change_resizes_every_active_algorithm(make_pipeline):
     scene, cam = wall_on_floor()
-    pipe = make_pipeline(scene, (96, 54), Params({"vo_R": 1.0, "hbao_R": 1.0}))
+    pipe = make_pipeline(scene, (96, 54), Params(radii(1.0)))
     pipe.render(cam, algos=ALGOS)
     pipe.set_params(pipe.params.replace(guard_band=60))
     pipe.render(cam, algos=ALGOS)
