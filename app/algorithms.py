@@ -21,6 +21,7 @@ from types import MappingProxyType
 
 from app.params import TABLE, Param
 from app.passes.alchemy import AlchemyPass
+from app.passes.gtao import GTAOPass
 from app.passes.hbao import HBAOPass
 from app.passes.targets import AOPass
 from app.passes.vo import VOPass
@@ -101,6 +102,14 @@ def _hbao_budget(n: int) -> dict:
     return {"hbao_directions": 4, "hbao_steps": max(1, n // 4)}
 
 
+def _gtao_budget(n: int) -> dict:
+    """N_φ·2·N_s = n: XeGTAO's 3 steps per side where n allows, else 2 (then 4, 1)."""
+    for steps in (3, 2, 4, 1):
+        if n % (2 * steps) == 0:
+            return {"gtao_slices": n // (2 * steps), "gtao_steps": steps}
+    return {"gtao_slices": max(1, n // 6), "gtao_steps": 3}
+
+
 REGISTRY: Mapping[str, Algorithm] = MappingProxyType(
     {
         a.name: a
@@ -175,6 +184,24 @@ REGISTRY: Mapping[str, Algorithm] = MappingProxyType(
                 tilt_bound=0.10,
                 # ≤ 0.007 at 640×360; at 320×180 its 2–5 px half-resolution r′ takes fewer,
                 # coarser steps (+0.062 on JapaneseTemple), as full-resolution 160×90 does.
+                half_res_size=(640, 360),
+            ),
+            Algorithm(
+                name="gtao",
+                title="GTAO",
+                short="GTAO",
+                colour=(214, 39, 40),
+                pass_class=GTAOPass,
+                stage="gtao",
+                # Cosine-weighted binary visibility within R: the `ao` truth itself.
+                truth="ao",
+                tone=("gtao_contrast",),
+                radius="gtao_R",
+                samples=("gtao_slices", "gtao_steps"),
+                sample_count=lambda p: p["gtao_slices"] * 2 * p["gtao_steps"],
+                at_budget=_gtao_budget,
+                max_radius_px="gtao_max_radius_px",
+                lattice={"gtao_slices": (1, 2, 3, 4, 6, 9), "gtao_steps": (1, 2, 3, 4, 6)},
                 half_res_size=(640, 360),
             ),
         )

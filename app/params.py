@@ -38,6 +38,8 @@ MAX_BANDS = 8
 MAX_VO_SAMPLES = 64
 MAX_HBAO_DIRECTIONS = 32
 MAX_HBAO_STEPS = 32
+MAX_GTAO_SLICES = 16
+MAX_GTAO_STEPS = 16
 # AO resolution scales the pipeline offers (app/passes/upsample.py).
 AO_SCALES = (1.0, 0.5)
 
@@ -609,6 +611,105 @@ TABLE: tuple[Param, ...] = (
         hi=8192.0,
         group="hbao",
         stage="hbao",
+        doc="The projected radius is clamped to this many pixels (near the camera); scaled "
+        "with height like the guard band.",
+    ),
+    # --- GTAO (Jimenez, Wu, Pesce, Jarabo 2016; XeGTAO; docs/algorithms.md §4b) ---------------
+    Param(
+        name="gtao_R",
+        symbol="R",
+        label="GTAO radius",
+        unit="m",
+        default=1.0,
+        lo=R_MIN,
+        hi=R_MAX,
+        log=True,
+        group="gtao",
+        stage="gtao",
+        doc="World-space radius: the hemisphere's visibility is measured within R (the `ao` "
+        "truth's radius). Scene default: the same as r. At least R_MIN = 1e-12 m.",
+        per_r=(1.0, 1),
+    ),
+    Param(
+        name="gtao_slices",
+        symbol="N_φ",
+        label="GTAO slices",
+        unit="",
+        default=3,
+        lo=1,
+        hi=MAX_GTAO_SLICES,
+        kind="define",
+        type=int,
+        group="gtao",
+        stage="gtao",
+        doc="Slices per pixel: screen directions over half a turn, each searched on both "
+        "sides (XeGTAO: 2 medium, 3 high, 9 ultra). Recompiles the shader.",
+    ),
+    Param(
+        name="gtao_steps",
+        symbol="N_s",
+        label="GTAO steps per side",
+        unit="",
+        default=3,
+        lo=1,
+        hi=MAX_GTAO_STEPS,
+        kind="define",
+        type=int,
+        group="gtao",
+        stage="gtao",
+        doc="Depth taps per side of each slice at most (XeGTAO: 2–3); fewer where the radius "
+        "covers fewer pixels. Taps per pixel = slices × 2 × steps. Recompiles the shader.",
+    ),
+    Param(
+        name="gtao_falloff",
+        symbol="f",
+        label="GTAO falloff range",
+        unit="× R",
+        default=0.2,
+        lo=0.0,
+        hi=1.0,
+        group="gtao",
+        stage="gtao",
+        doc="A tap's weight fades from 1 at (1 − f)·R to 0 at R. 0 = a hard edge at R (the "
+        "`ao` truth's); XeGTAO ships 0.615, softer and less noisy.",
+    ),
+    Param(
+        name="gtao_thickness",
+        symbol="τ",
+        label="GTAO thickness heuristic",
+        unit="",
+        default=0.0,
+        lo=0.0,
+        hi=1.0,
+        group="gtao",
+        stage="gtao",
+        doc="A tap below the current horizon pulls it down by τ of the way: 0 = every "
+        "occluder is infinitely thick (the plain maximum); higher = thin objects shadow less "
+        "of what lies behind them.",
+    ),
+    Param(
+        name="gtao_contrast",
+        symbol="c",
+        label="GTAO contrast",
+        unit="",
+        default=1.0,
+        lo=0.0,
+        hi=10.0,
+        group="gtao",
+        stage="gtao",
+        doc="Strength: A = 1 − c·(1 − V), V the estimated cosine-weighted visibility. c = 1 "
+        "is V itself, the estimate of the ray-traced `ao` truth.",
+    ),
+    Param(
+        name="gtao_max_radius_px",
+        symbol="r′_max",
+        label="GTAO max radius",
+        unit="px at 720p",
+        default=128.0,
+        lo=1.0,
+        hi=8192.0,
+        group="gtao",
+        stage="gtao",
         doc="The projected radius is clamped to this many pixels (near the camera); scaled "
         "with height like the guard band.",
     ),

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from app import DEFAULT_SCENE, cli
+from app.algorithms import ALGOS
 from app.camera import Camera
 from app.params import Params, scene_defaults
 from app.passes import alchemy, bilateral
@@ -23,7 +24,8 @@ from conftest import gl_rows, helmet_camera
 
 SIZE = (64, 32)
 # Every AO pass at full LOD on a frame of geometry only: Alchemy s = 12, VO 12 line samples,
-# HBAO 8 directions × 4 steps (R large enough for all 4 steps under the 128 px·H/720 clamp).
+# HBAO 8 directions × 4 steps, GTAO 3 slices × 2 sides × 3 steps (R large enough for every
+# step under the 128 px·H/720 clamps).
 FULL = {
     "guard_band": 0,
     "lod": False,
@@ -34,6 +36,9 @@ FULL = {
     "hbao_directions": 8,
     "hbao_steps": 4,
     "hbao_R": 10.0,
+    "gtao_slices": 3,
+    "gtao_steps": 3,
+    "gtao_R": 10.0,
     "filter_radius": 2,
     "filter_step": 1,
 }
@@ -48,13 +53,14 @@ def sky_camera():
 def io_of(make_pipeline, camera, **changes):
     scene, _ = flat_plane()
     pipe = make_pipeline(scene, SIZE, Params({**FULL, **changes}))
-    pipe.render(camera, algos=("alchemy", "vo", "hbao"))
+    pipe.render(camera, algos=ALGOS)
     return pipe, pipe.io_words_per_pixel()
 
 
 def test_words_per_pixel_where_every_pixel_takes_every_sample(make_pipeline):
     """z_C (1) + the octahedral n̂ (1) + one z per tap + (A, z) and spp written (3):
-    Alchemy 1 + 1 + 12 + 3, VO 1 + 1 + 12 + 3, HBAO 1 + 1 + 8·4 + 3. The old layout read a
+    Alchemy 1 + 1 + 12 + 3, VO 1 + 1 + 12 + 3, HBAO 1 + 1 + 8·4 + 3, GTAO 1 + 1 + 3·2·3 + 3.
+    The old layout read a
     4-word position per tap and 4 words of normal: 11 + 4·12 = 59 for Alchemy."""
     _, cam = flat_plane()
     pipe, io = io_of(make_pipeline, cam)
@@ -63,13 +69,14 @@ def test_words_per_pixel_where_every_pixel_takes_every_sample(make_pipeline):
     assert io["alchemy.ao"] == 17.0
     assert io["vo.ao"] == 17.0
     assert io["hbao.ao"] == 37.0
+    assert io["gtao.ao"] == 23.0
     assert io["gbuffer"] == 3.0  # z, normal and depth written per pixel
     # The filter, R = 2 on 64×32: per axis (a, z) read and written (4), n̂_C (1) and (a, z) per
     # tap on the frame (2). Taps on the frame per row: 2 + 3 + 60·4 + 3 + 2 = 250 of 64 px,
     # per column 2 + 3 + 28·4 + 3 + 2 = 122 of 32 px.
     want = (5 + 2 * 250 / 64) + (5 + 2 * 122 / 32)
     assert want == 25.4375
-    for a in ("alchemy", "vo", "hbao"):
+    for a in ALGOS:
         assert io[f"{a}.filter"] == want
     # filter_normals reads each tap's normal too (a define: off, the shader reads none).
     _, io_n = io_of(make_pipeline, cam, filter_normals=True)
@@ -82,7 +89,7 @@ def test_words_per_pixel_on_the_sky(make_pipeline):
     pipe, io = io_of(make_pipeline, sky_camera())
     assert (pipe.read_gbuffer()[0][..., 3] == 0).all(), "nothing but sky"
     assert io["gbuffer"] == 0.0
-    for a in ("alchemy", "vo", "hbao"):
+    for a in ALGOS:
         assert io[f"{a}.ao"] == 4.0
         assert io[f"{a}.filter"] == 8.0
 
