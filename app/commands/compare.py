@@ -6,12 +6,11 @@
 Writes DIR/sheet.png (environment only, Alchemy raw, each method filtered and the reference,
 lit and as AO, with signed error maps), DIR/error_<method>.png, DIR/reference.png and
 DIR/metrics.json, and prints the metrics table. A folder that holds earlier results is
-refused before any work unless ``--force`` (app/fileio.py ResultsFolder).
+refused before any work unless ``--force``; the new run is built beside DIR and swapped in
+whole (app/fileio.py ResultsFolder).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 # What compare writes into its folder (how earlier results are recognised).
 OUTPUTS = (
@@ -24,7 +23,7 @@ OUTPUTS = (
 
 
 def register(sub) -> None:
-    from app.commands.options import add_scene_options
+    from app.commands.options import add_results_options, add_scene_options
 
     p = sub.add_parser("compare", help="Alchemy vs VO vs HBAO vs the ray-traced reference")
     add_scene_options(p, default_size=(640, 360))
@@ -45,13 +44,7 @@ def register(sub) -> None:
     p.add_argument(
         "--repeat", type=int, default=3, metavar="N", help="timed runs per pass (default 3)"
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier results in --out (their files that this run does not write "
-        "again are removed)",
-    )
+    add_results_options(p)
     p.set_defaults(func=run)
 
 
@@ -80,7 +73,7 @@ def run(args) -> int:
                 camera,
                 args.size,
                 params,
-                args.out,
+                folder.path,
                 rays=args.rays,
                 calibration_rays=args.calibration_rays,
                 repeat=args.repeat,

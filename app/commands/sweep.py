@@ -4,7 +4,7 @@
                    --grid NAME=v1,v2,... [--grid ...] --out DIR
                    [--preset FILE] [--set ...] [--rays N] [--calibration-rays N]
                    [--no-calibration] [--rounds N] [--repeat N]
-                   [--metric rmse|calibrated_rmse] [--truth world|screen [--thickness T]]
+                   [--metric rmse|calibrated_rmse|flicker] [--truth world|screen [--thickness T]]
 
 See app/analysis/sweep.py for what is measured. Writes DIR/points.csv, DIR/points.json and
 DIR/pareto.png, and prints the Pareto front.
@@ -13,14 +13,13 @@ DIR/pareto.png, and prints the Pareto front.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from app.analysis import ROUNDS  # light: the package's __init__ only
 
 
 def register(sub) -> None:
     from app.algorithms import ALGOS
-    from app.commands.options import add_scene_options
+    from app.commands.options import add_results_options, add_scene_options
 
     every = ",".join(ALGOS)  # the registry's methods
     p = sub.add_parser(
@@ -51,13 +50,7 @@ def register(sub) -> None:
         "`aostudio params`: Alchemy's (s, samples_per_band, max_bands, r, sigma, k, ...) apply "
         "to alchemy, vo_* to vo, hbao_* to hbao, the rest (filter_radius, ao_scale, ...) to all",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier results in --out (their files that this run does not write "
-        "again are removed)",
-    )
+    add_results_options(p)
     p.add_argument(
         "--rays",
         type=int,
@@ -94,9 +87,11 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--metric",
-        choices=("rmse", "calibrated_rmse"),
+        choices=("rmse", "calibrated_rmse", "flicker"),
         default="rmse",
-        help="the error axis of the front and the plot (default rmse, as shipped)",
+        help="the error axis of the front and the plot (default rmse, as shipped; flicker: "
+        "RMS of A_t - A_t-1 at co-visible points along an 8-degree orbit of 5 frames, each "
+        "point rendered along it)",
     )
     add_truth_options(p)
     p.set_defaults(func=run)
@@ -198,8 +193,8 @@ def run(args) -> int:
     finally:
         ctx.release()
     with folder.writing() as written:
-        paths = sweep.write_outputs(result, args.out)
-    folder.finish([*written, *paths.values()])
+        paths = {k: folder.final(p) for k, p in sweep.write_outputs(result, folder.path).items()}
+    folder.finish(written)
     m = result.meta
     for algo, combo, why in result.skipped:
         print(f"skipped {algo} {combo}: {why}", file=sys.stderr)
