@@ -29,6 +29,8 @@ COMMAND_MODULES: list[str] = [
     "app.commands.sweep",
     "app.commands.tune",
     "app.commands.errors",
+    "app.commands.motion",
+    "app.commands.regress",
 ]
 # Where `aostudio` with no arguments writes the default scene's sheet (relative to the
 # current folder).
