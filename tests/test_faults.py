@@ -144,6 +144,14 @@ def one_error_line(err: str, *needles: str) -> str:
     return lines[0]
 
 
+def without_estimates(err: str) -> str:
+    """stderr less the one line a long trace prints with its time left (app/analysis/
+    reference.py trace_to)."""
+    return "".join(
+        ln for ln in err.splitlines(keepends=True) if not ln.rstrip().endswith("Ctrl-C stops it)")
+    )
+
+
 def sha(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
@@ -492,7 +500,7 @@ def test_ctrl_c_at_any_moment_is_rc_130_one_line_and_untouched_outputs(gl, tmp_p
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 130, (delay, err)
-        assert err == "aostudio: interrupted\n", (delay, err)
+        assert without_estimates(err) == "aostudio: interrupted\n", (delay, err)
         assert sha(out) == before and temporaries(tmp_path) == []
 
 
@@ -802,7 +810,7 @@ def test_sigterm_during_a_render_is_rc_143_one_line_and_untouched_outputs(gl, tm
     time.sleep(2.5)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143 and err == "aostudio: terminated\n"
+    assert proc.returncode == 143 and without_estimates(err) == "aostudio: terminated\n"
     assert out.read_bytes() == b"earlier" and temporaries(tmp_path) == []
 
 
@@ -1063,17 +1071,18 @@ def test_compare_force_onto_a_nearly_full_disk_keeps_the_old_run(
     if limit == "full disk":
         disk = request.getfixturevalue("full_disk")  # 64 KiB: the old run (~32 KB) fits
         folder = copy_old_run(old_compare, disk, cache=False)
+        theirs = users_files(folder)
         fill(disk, leave=12 * 1024)
         preexec = None
     else:
         folder = copy_old_run(old_compare, tmp_path)
+        theirs = users_files(folder)
 
         def preexec():
             import resource
 
             resource.setrlimit(resource.RLIMIT_FSIZE, (12 * 1024, 12 * 1024))
 
-    theirs = users_files(folder)
     before = snapshot(folder)
     argv = command([*COMPARE, "--set", "r=0.3", "--force", "--out", folder])
     e = env(tmp_path)
