@@ -181,13 +181,13 @@ def under_a_file(tmp_path):
 
 @pytest.fixture
 def full_disk(tmp_path):
-    """A 64 KiB tmpfs filled to the last byte (ENOSPC on any write), unmounted after."""
+    """A 128 KiB tmpfs filled to the last byte (ENOSPC on any write), unmounted after."""
     d = tmp_path / "disk"
     d.mkdir()
     if os.geteuid() != 0:
         pytest.skip("ENOSPC variant: mounting a 64 KiB tmpfs needs root")
     res = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(d)], capture_output=True, text=True
+        ["mount", "-t", "tmpfs", "-o", "size=128k", "tmpfs", str(d)], capture_output=True, text=True
     )
     if res.returncode != 0:
         if os.environ.get("CI"):
@@ -1060,7 +1060,8 @@ def test_compare_force_onto_a_nearly_full_disk_keeps_the_old_run(
     """The new run fails on its first large file (sheet.png, ~19 KB at 32x18): one line, rc 2,
     every file as it was."""
     if limit == "full disk":
-        disk = request.getfixturevalue("full_disk")  # 64 KiB: the old run (~32 KB) fits
+        # 128 KiB: the old run (~60 KB in 4 KiB pages, four methods) fits
+        disk = request.getfixturevalue("full_disk")
         folder = copy_old_run(old_compare, disk, cache=False)
         fill(disk, leave=12 * 1024)
         preexec = None
