@@ -10,6 +10,14 @@ an output. One test (or a few) per row of the fault table:
  7 tune --out checked before the search           15 small ones (JSON message, --falloff)
  8 scenes from 1e-6 m to 1e7 m across
 
+Then issue 21's rows ("nothing half-written"), each under a heading naming its row: 1 results
+folders replaced whole (signals at five moments, full disk, file size limit, SIGKILL and the
+next run; tune's three files together), 2 presets/scenes regular and capped, 3 cache entries
+checked by content, 4/5/13 --set's reason, value and spelling, 6 lengths past float32 or the
+scene's scale, 7 selftest --out, 8 read-only and pseudo file systems, 9 a closed or full
+stdout, 10 nothing left in a new folder, 11 the lock, 12 links at out/sheet.png, 14 the rays
+bound and the time-left line.
+
 Renders are tiny (64x36 and less) with few rays. Subprocesses where a signal, a GUI or
 another user is involved; the CLI in-process (app.cli.main) everywhere else.
 
@@ -188,24 +196,32 @@ def under_a_file(tmp_path):
     return f
 
 
-@pytest.fixture
-def full_disk(tmp_path):
-    """A 128 KiB tmpfs filled to the last byte (ENOSPC on any write), unmounted after."""
-    d = tmp_path / "disk"
-    d.mkdir()
+def tmpfs(folder: Path, options: str, variant: str):
+    """A tmpfs mounted at ``folder`` with ``options`` for the fixture's duration (a
+    generator for ``yield from``); skipped, saying why, where it cannot be mounted (CI as
+    root must mount it)."""
+    folder.mkdir()
     if os.geteuid() != 0:
-        pytest.skip("ENOSPC variant: mounting a 64 KiB tmpfs needs root")
+        pytest.skip(f"{variant} variant: mounting a tmpfs needs root")
     res = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=128k", "tmpfs", str(d)], capture_output=True, text=True
+        ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)],
+        capture_output=True,
+        text=True,
     )
     if res.returncode != 0:
         if os.environ.get("CI"):
             pytest.fail(f"CI runs as root and must mount a tmpfs: {res.stderr.strip()}")
-        pytest.skip(f"ENOSPC variant: cannot mount a tmpfs here ({res.stderr.strip()})")
+        pytest.skip(f"{variant} variant: cannot mount a tmpfs here ({res.stderr.strip()})")
     try:
-        yield d
+        yield folder
     finally:
-        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+        subprocess.run(["umount", "-l", str(folder)], capture_output=True)
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 128 KiB tmpfs (filled by :func:`fill` to give ENOSPC), unmounted after."""
+    yield from tmpfs(tmp_path / "disk", "size=128k", "ENOSPC")
 
 
 def fill(disk: Path, leave: int = 0) -> None:
@@ -1425,21 +1441,7 @@ def test_gui_selftest_out_that_cannot_be_a_folder_is_one_line(where, under_a_fil
 @pytest.fixture
 def read_only_fs(tmp_path):
     """A tmpfs mounted read-only (EROFS, whoever writes), unmounted after."""
-    d = tmp_path / "rofs"
-    d.mkdir()
-    if os.geteuid() != 0:
-        pytest.skip("EROFS variant: mounting a read-only tmpfs needs root")
-    res = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(d)],
-        capture_output=True,
-        text=True,
-    )
-    if res.returncode != 0:
-        pytest.skip(f"EROFS variant: cannot mount a tmpfs here ({res.stderr.strip()})")
-    try:
-        yield d
-    finally:
-        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+    yield from tmpfs(tmp_path / "rofs", "ro,size=64k", "EROFS")
 
 
 @pytest.mark.parametrize("where", ["read-only file system", "/proc"])
