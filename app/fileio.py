@@ -553,6 +553,7 @@ class ResultsFolder:
         self._lock_fd: int | None = None
         self._created: list[Path] = []  # folders check() created to hold the lock
         self._existed = False
+        self._pid = os.getpid()  # a forked child (a worker) never cleans up its parent's run
 
     # -- naming and what is ours
 
@@ -905,6 +906,8 @@ class ResultsFolder:
         """Remove the staging folder and release the lock; DIR stays as it was."""
         from app.interrupts import deferred
 
+        if os.getpid() != self._pid:
+            return
         with deferred():
             if self.staging.exists() and self.staging.is_dir():
                 shutil.rmtree(self.staging, ignore_errors=True)
