@@ -1562,3 +1562,13 @@ def test_out_at_the_current_folder_is_refused(tmp_path, capsys, monkeypatch):
     assert code == 2
     one_error_line(err, "--out .: is the current folder (or holds it)")
     assert beside(tmp_path / "cmp") == [] and list((tmp_path / "cmp").iterdir()) == []
+
+
+def test_errors_with_only_sky_in_view_is_one_line_before_the_work(tmp_path, capsys):
+    argv = ["errors", *TINY, "--rays", "2", "--look-from", "0,100,0", "--look-at", "0,200,0.1"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no 'Mean of empty slice' on the way
+        code, _, err = run([*argv, "--out", tmp_path / "e"], capsys)
+    assert code == 2
+    one_error_line(err, "the camera sees no geometry (only sky)")
+    assert not (tmp_path / "e").exists()

@@ -229,6 +229,11 @@ def decompose(
     T = screen_truth.default_thickness(r) if thickness is None else float(thickness)
     if not (math.isfinite(T) and T > 0):
         raise ValueError(f"errors: thickness T = {thickness}: must be > 0 (m)")
+    pipe.render(camera, algos=algos[:1])
+    if not (pipe.read_gbuffer(crop=True)[0][..., 3] > 0).any():  # before the long work
+        raise ValueError(
+            "errors: the camera sees no geometry (only sky); aim it at the scene (--look-at)"
+        )
     seconds: dict[str, float] = {}
     converged = {}
     for a in algos:
