@@ -472,6 +472,72 @@ def _unlink(path: Path) -> None:
         pass
 
 
+def _take_lock(lock: Path, shown: str, instead: str = "another folder") -> int:
+    """An exclusive flock(2) on ``lock`` (created, holding our pid) → its descriptor; an
+    OutputError naming the holder when another process has it. flock ends with the process,
+    so a SIGKILLed holder leaves only a file, which the next run takes over."""
+    import fcntl
+
+    for _ in range(20):
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise OutputError(f"{shown}: cannot create its lock {lock} ({reason(exc)})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+            finally:
+                os.close(fd)
+            raise OutputError(
+                f"{shown}: another aostudio run{f' (process {pid})' if pid.isdigit() else ''} "
+                f"is writing it; wait for it to end, or choose {instead}"
+            ) from None
+        try:  # the holder before us may have removed the file: lock the one that is there
+            if os.fstat(fd).st_ino == os.stat(lock).st_ino:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                return fd
+        except OSError:
+            pass
+        os.close(fd)
+    raise OutputError(f"{shown}: cannot take its lock {lock}")
+
+
+def _drop_lock(fd: int, lock: Path) -> None:
+    _unlink(lock)  # while still holding it (see _take_lock's inode test)
+    os.close(fd)
+
+
+@contextmanager
+def exclusive(path: str | Path, what: str = "--out") -> Iterator[None]:
+    """Hold the lock ``.NAME.aostudio-lock`` beside ``path`` for the block: a second run
+    writing the same file(s) refuses in one line (tune's preset and the two files beside it)."""
+    path = Path(os.path.abspath(path))
+    created, p = [], path.parent
+    while not p.exists():
+        created.append(p)
+        p = p.parent
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{what} {path}: cannot create {path.parent} ({reason(exc)})") from None
+    lock = path.parent / f".{path.name}{LOCK_SUFFIX}"
+    try:
+        fd = _take_lock(lock, f"{what} {path}", "another name")
+        try:
+            yield
+        finally:
+            _drop_lock(fd, lock)
+    finally:
+        for d in created:  # deepest first; only if the run left them empty
+            try:
+                d.rmdir()
+            except OSError:
+                break
+
+
 _open_folders: set[ResultsFolder] = set()
 _redirects: list[tuple[str, Path]] = []  # (target folder, its staging folder) while writing
 
@@ -601,8 +667,6 @@ class ResultsFolder:
     # -- the lock
 
     def _lock(self) -> None:
-        import fcntl
-
         parent = self.target.parent
         missing = []
         p = parent
@@ -617,43 +681,16 @@ class ResultsFolder:
             ) from None
         self._created = missing
         lock = parent / f".{self.target.name}{LOCK_SUFFIX}"
-        for _ in range(20):
-            try:
-                fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-            except OSError as exc:
-                self._remove_created()
-                raise OutputError(
-                    f"{self.what} {self.folder}: cannot create its lock {lock} ({reason(exc)})"
-                ) from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                try:
-                    pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
-                finally:
-                    os.close(fd)
-                raise OutputError(
-                    f"{self.what} {self.folder}: another aostudio run"
-                    f"{f' (process {pid})' if pid.isdigit() else ''} is writing it; wait for it "
-                    "to end, or choose another folder"
-                ) from None
-            try:  # the holder before us may have removed the file: lock the one that is there
-                if os.fstat(fd).st_ino == os.stat(lock).st_ino:
-                    os.ftruncate(fd, 0)
-                    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-                    self._lock_fd, self._lock_path = fd, lock
-                    return
-            except OSError:
-                pass
-            os.close(fd)
-        raise OutputError(f"{self.what} {self.folder}: cannot take its lock {lock}")
+        try:
+            self._lock_fd, self._lock_path = _take_lock(lock, f"{self.what} {self.folder}"), lock
+        except OutputError:
+            self._remove_created()
+            raise
 
     def _unlock(self) -> None:
-        if self._lock_fd is None:
-            return
-        _unlink(self._lock_path)  # while still holding it (see _lock's inode test)
-        os.close(self._lock_fd)
-        self._lock_fd = None
+        if self._lock_fd is not None:
+            _drop_lock(self._lock_fd, self._lock_path)
+            self._lock_fd = None
 
     def _remove_created(self) -> None:
         for d in self._created:  # deepest first

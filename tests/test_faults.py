@@ -1572,3 +1572,23 @@ def test_errors_with_only_sky_in_view_is_one_line_before_the_work(tmp_path, caps
     assert code == 2
     one_error_line(err, "the camera sees no geometry (only sky)")
     assert not (tmp_path / "e").exists()
+
+
+def test_a_second_tune_into_the_same_out_refuses_before_its_search(gl, tmp_path):
+    out = tmp_path / "t" / "tuned.json"
+    first = paused([*TUNE, "--budget-ms", "5", "--out", out], "tuned.json", tmp_path)
+    try:
+        second = sub([*TUNE, "--budget-ms", "5", "--out", out], tmp_path)
+        assert second.returncode == 2
+        line = one_error_line(
+            second.stderr, f"--out {out}: another aostudio run (process {first.pid}) is writing"
+        )
+        assert "search" not in second.stderr, line  # refused before it
+    finally:
+        code, err = go_on(first)
+    assert code in (0, 1), err
+    assert sorted(p.name for p in out.parent.iterdir()) == [
+        "tuned.json",
+        "tuned.report.json",
+        "tuned.shipped-tone.json",
+    ]  # and no lock left

@@ -223,44 +223,46 @@ def run(args) -> int:
     stem = Path(args.scene).stem if args.scene else DEFAULT_SCENE.stem
     out = args.out or Path("out") / f"tuned-{stem}.json"
     check_outputs(out, args.algo, args.force)
+    from app.fileio import exclusive, together
 
-    def say(text: str) -> None:
-        print(text, file=sys.stderr)
+    # A second tune into the same --out refuses at once, not after its search.
+    with exclusive(out):
 
-    scene, camera, base = scene_setup(args, say=say)
-    ctx = create_context()
-    try:
-        result = tune.tune(
-            ctx,
-            scene,
-            camera,
-            args.size,
-            base,
-            algo=args.algo,
-            budget_ms=args.budget_ms,
-            target_error=args.target_error,
-            views=args.views,
-            space=space,
-            rays=args.rays,
-            repeat=args.repeat,
-            rounds=args.rounds,
-            max_evals=args.max_evals,
-            refine_k=not args.no_k,
-            truth=args.truth,
-            thickness=args.thickness,
-            say=say,
-            max_flicker=args.max_flicker,
-        )
-    finally:
-        ctx.release()
-    print(tune.summary(result))
-    from app.fileio import together
+        def say(text: str) -> None:
+            print(text, file=sys.stderr)
 
-    with together():  # the three files are all of this run, or all of the previous one
-        written = write_results(result, out, args, force=args.force)
-    for path in written:
-        print(path)
-    return 0 if result.fitted.met or result.shipped.met else 1
+        scene, camera, base = scene_setup(args, say=say)
+        ctx = create_context()
+        try:
+            result = tune.tune(
+                ctx,
+                scene,
+                camera,
+                args.size,
+                base,
+                algo=args.algo,
+                budget_ms=args.budget_ms,
+                target_error=args.target_error,
+                views=args.views,
+                space=space,
+                rays=args.rays,
+                repeat=args.repeat,
+                rounds=args.rounds,
+                max_evals=args.max_evals,
+                refine_k=not args.no_k,
+                truth=args.truth,
+                thickness=args.thickness,
+                say=say,
+                max_flicker=args.max_flicker,
+            )
+        finally:
+            ctx.release()
+        print(tune.summary(result))
+        with together():  # the three files are all of this run, or all of the previous one
+            written = write_results(result, out, args, force=args.force)
+        for path in written:
+            print(path)
+        return 0 if result.fitted.met or result.shipped.met else 1
 
 
 def write_results(result, out: Path, args=None, force: bool = False) -> list[Path]:
