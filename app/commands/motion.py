@@ -126,10 +126,12 @@ def run(args) -> int:
     }
     title = f"{scene.name} · {w}×{h} · {spec.text or spec.kind} · {len(cams)} frames"
     with folder.writing() as written:
-        write_png(motion.picture(result, doc, title), args.out / "motion.png")
-        motion.write_animation(motion.animation_frames(result, title), args.out / "motion_anim.png")
+        write_png(motion.picture(result, doc, title), folder.path / "motion.png")
+        motion.write_animation(
+            motion.animation_frames(result, title), folder.path / "motion_anim.png"
+        )
         atomic_write_text(
-            args.out / "motion.json", json.dumps(doc, indent=2, allow_nan=False) + "\n"
+            folder.path / "motion.json", json.dumps(doc, indent=2, allow_nan=False) + "\n"
         )
     folder.finish(written)
     print(motion.table(doc))
