@@ -352,3 +352,22 @@ def test_tune_meets_a_flicker_limit_beside_its_target(ctx, programs):
         steady, key=lambda k: cost(base.replace(s=k[0], filter_radius=k[1]))
     )
     assert res.fitted.flicker <= limit or not res.fitted.met
+
+
+def test_a_run_steps_one_frame_at_a_time_and_shows_its_latest_flicker(make_pipeline):
+    """What a GUI needs: one frame per call, the latest pair's |ΔA| map, stop at any frame."""
+    from app.analysis import motion
+
+    scene, cam = synthetic.wall_on_floor()
+    cams = cameras(parse_path("orbit:4"), cam, 3, scene.bounds)
+    run = motion.MotionRun(make_pipeline(scene, SIZE), cams, ALGOS, rays=0, keep=False)
+    run.step()
+    assert run.frames_done == 1 and not run.done and run.flicker_map(ALGOS[0]) is None
+    run.step()
+    heat, covis = run.flicker_map(ALGOS[0])
+    assert heat.shape == (SIZE[1], SIZE[0]) and covis.mean() > 0.5
+    assert np.all(heat[~covis] == 0) and heat[covis].max() > 0
+    rms = math.sqrt(float(np.mean(heat[covis] ** 2)))
+    assert rms == pytest.approx(run.summary()["methods"][ALGOS[0]]["flicker"]["rms"])
+    img = motion.flicker_image(heat, covis)
+    assert img.shape[0] == SIZE[1] and img.shape[1] > SIZE[0]  # the key beside it

@@ -122,6 +122,7 @@ class _Track:
     raw_flicker: _Spread = field(default_factory=_Spread)
     per_pair: list = field(default_factory=list)
     worst: tuple | None = None  # (rms, pair index t, |ΔA| map (h, w), co-visible mask)
+    last: tuple | None = None  # the same for the latest pair
     anchor: _Welford | None = None
     rmse: list = field(default_factory=list)
     signed: list = field(default_factory=list)
@@ -239,6 +240,12 @@ class MotionRun:
         self.frames_done += 1
         return frame
 
+    def flicker_map(self, algo: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """(|A_t − A_{t−1}| (h, w), co-visible mask) of ``algo`` for the latest pair of
+        frames, 0 and False off the co-visible pixels; None before the second frame."""
+        last = self.tracks[algo].last
+        return None if last is None else (last[2], last[3])
+
     def _truths(self) -> dict[str, np.ndarray]:
         if self.rays <= 0:
             return {}
@@ -290,16 +297,18 @@ class MotionRun:
                 track.per_pair.append(rms)
                 if raw is not None:
                     track.raw_flicker.add(raw[mask].astype(np.float64) - m.sample(before_raw))
+                # |ΔA| of this pair as an image (the GUI's Flicker view, the worst pair's map).
+                heat = np.zeros(mask.shape, np.float64)
+                covis = np.zeros(mask.shape, bool)
+                heat[mask] = np.where(ok, np.abs(diff), 0.0)
+                covis[mask] = ok
+                track.last = (rms, frame.index, heat, covis)
                 if (
                     self.keep
                     and math.isfinite(rms)
                     and (track.worst is None or rms > track.worst[0])
                 ):
-                    heat = np.zeros(mask.shape, np.float64)
-                    covis = np.zeros(mask.shape, bool)
-                    heat[mask] = np.where(ok, np.abs(diff), 0.0)
-                    covis[mask] = ok
-                    track.worst = (rms, frame.index, heat, covis)
+                    track.worst = track.last
         # View dependence: the anchor's points in this frame.
         P, N = self._anchor
         am = reproject.match(P, N, geo)
@@ -468,6 +477,15 @@ def picture(run: MotionRun, doc: dict, title: str) -> np.ndarray:
     if tiles:
         rows.append(_hstack(tiles))
     return caption(_vstack(rows), title)
+
+
+FLICKER_KEY_MAX = 0.1  # |ΔA| at the top of the Flicker view's key
+
+
+def flicker_image(heat: np.ndarray, covis: np.ndarray, vmax: float = FLICKER_KEY_MAX):
+    """A |ΔA| map (:meth:`MotionRun.flicker_map`) as a heat map with its key: (h, w′, 3)
+    uint8, grey where the pixel is not co-visible (off screen, disoccluded or sky)."""
+    return heatmap.value_map(heat, covis, vmax=vmax, title="|A_t − A_{t−1}|")
 
 
 def _hstack(images: list[np.ndarray]) -> np.ndarray:
