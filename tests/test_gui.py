@@ -616,3 +616,17 @@ def test_gui_without_a_display_says_how_to_get_one():
 def test_bad_set_value_is_refused_before_any_window():
     with pytest.raises(ParamError):
         Params({"sigma": -1})
+
+
+def test_the_motion_section_plays_a_path_and_shows_its_flicker(gui):
+    """In motion (app/gui/motion_view.py): Play renders the path one frame per window frame
+    (the window stays live), shows the Flicker view and, at the end, the figures; an edit
+    drops them."""
+    assert gui["motion_error"] is None
+    assert gui["motion_frames_done"] == 12 and gui["motion_figures"]
+    assert set(gui["motion_frame_steps"]) <= {0, 1}
+    fig = next(iter(gui["motion_figures"].values()))
+    assert 0 < fig["flicker"]["rms"] < 0.2 and fig["view_dependence"]["rms"] is not None
+    assert set(gui["motion_images"]) == {"flicker", "lit"}
+    assert gui["motion_after_edit"] == [True, 0]
+    assert Path(gui["shot_motion"]).is_file()

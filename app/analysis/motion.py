@@ -228,7 +228,7 @@ class MotionRun:
             geo,
             {a: pipe.read_ao("filtered", algo=a) for a in self.algos},
             {a: pipe.read_ao("raw", algo=a) for a in self.algos},
-            {a: pipe.image("lit", algo=a) for a in self.algos} if self.keep else {},
+            {a: pipe.image("lit", algo=a) for a in self.algos},
             self._truths(),
         )
         self._measure(frame)

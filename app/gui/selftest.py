@@ -221,6 +221,9 @@ class Script:
         self.step("where the error comes from: the decomposition once the reference converges")
         self.decomposition(ctx)
 
+        self.step("in motion: play an orbit, the Flicker view and the path's figures")
+        self.motion(ctx)
+
         self.step("save the preset as a file and read it back")
         saved = self.out / "tuned.json"
         ctx.item_click("//Parameters/Save as…")
@@ -387,6 +390,44 @@ class Script:
         self.on_gui(ctx, app.undo)  # k
         self.on_gui(ctx, app.undo)  # back to the parameters of the steps before
         ctx.item_click("//Parameters/###decomposition")
+        for f in folds:
+            ctx.item_click(f"//Parameters/{f}")
+        self.settle(ctx)
+
+    def motion(self, ctx) -> None:
+        """Open the In motion section with the parameters folded, play the default orbit to
+        its end (one path frame per window frame), take the screenshot, then edit s: the
+        figures are dropped."""
+        app, res = self.app, self.results
+        m = app.motion
+        folds = ("###group_artist", "###group_engine", "###timings")
+        for f in folds:
+            ctx.item_click(f"//Parameters/{f}")
+        ctx.item_click("//Parameters/###motion")
+        ctx.yield_(3)
+        ctx.item_click("//Parameters/###motion_play")
+        t0 = time.time()
+        frames = []
+        while m.summary is None and not m.error and time.time() - t0 < 180:
+            frames.append(m.frames_done)
+            ctx.yield_()
+        res["motion_seconds"] = time.time() - t0
+        res["motion_error"] = m.error
+        res["motion_frames_done"] = m.frames_done
+        # Each window frame adds at most one frame of the path.
+        res["motion_frame_steps"] = sorted(
+            {b - a for a, b in zip(frames[:-1], frames[1:], strict=True)}
+        )
+        res["motion_figures"] = None if m.summary is None else m.summary["methods"]
+        ctx.yield_(3)
+        res["motion_images"] = dict(app.ui.extra.get("motion_images", {}))
+        res["shot_motion"] = self.shot(ctx, "motion")
+        s0 = app.params.s
+        self.on_gui(ctx, lambda: app.edit(app.params.replace(s=max(3, s0 // 2)), final=True))
+        ctx.yield_(3)
+        res["motion_after_edit"] = [m.summary is None, m.frames_done]
+        self.on_gui(ctx, app.undo)
+        ctx.item_click("//Parameters/###motion")
         for f in folds:
             ctx.item_click(f"//Parameters/{f}")
         self.settle(ctx)

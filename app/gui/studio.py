@@ -39,7 +39,7 @@ from app import DEFAULT_SCENE, PRESET_DIR
 from app.algorithms import PRIMARY
 from app.camera import fit_to_bounds
 from app.frontend import UsageError, resolve_camera, resolve_params
-from app.gui import decomposition, live_reference, panels, store
+from app.gui import decomposition, live_reference, motion_view, panels, store
 from app.gui.document import Document
 from app.gui.orbit import Orbit
 from app.gui.renderer import Renderer, algos_for
@@ -89,6 +89,10 @@ class Studio:
         self.decomposition = decomposition.LiveDecomposition(rays=self.live.rays_target)
         self.decomposition_open = False
         self._decomposition_error: str | None = None
+        # The "In motion" section: its model, whether it is open, the last failure shown.
+        self.motion = motion_view.LiveMotion()
+        self.motion_open = False
+        self._motion_error: str | None = None
         self._ref_shown: tuple | None = None  # (snapshot version, full frames) on screen
         self.messages: list[tuple[str, str, float]] = []  # (level, text, time)
         self.banner: str | None = None
@@ -348,6 +352,7 @@ class Studio:
                 self.ui.last_render_error = None
             self._reference_frame()
             self._decomposition_frame()
+            self._motion_frame()
         t_ui = time.perf_counter()
         inp = panels.draw(self)
         if inp is not None:
@@ -365,7 +370,10 @@ class Studio:
             "warm": (t_end - t_warm) * 1e3,
         }
         if self.renderer is not None and (
-            not self.renderer.settled or self.live.running or self.decomposition.busy
+            not self.renderer.settled
+            or self.live.running
+            or self.decomposition.busy
+            or self.motion.busy
         ):
             hello_imgui.request_refresh()
         self._screenshot_logic(now)
@@ -457,6 +465,30 @@ class Studio:
         if d.error and d.error != self._decomposition_error:
             self.error(d.error)
         self._decomposition_error = d.error
+
+    def _motion_frame(self) -> None:
+        """Play the In motion path while its section is open: one frame of it per GUI frame
+        (app/gui/motion_view.py), at the live parameters from the camera on screen."""
+        m, r = self.motion, self.renderer
+        if not self.motion_open:
+            m.pause()
+            return
+        extra = self.ui.extra
+        req = motion_view.Request(
+            self.scene,
+            self.camera(),
+            r.good_params,
+            r.size,
+            extra.get("motion_path", motion_view.DEFAULT_PATH),
+            int(extra.get("motion_frames", motion_view.DEFAULT_FRAMES)),
+            algos_for(self.viewer.state.primary()),
+        )
+        if self.interacting or not r.settled:
+            return  # a drag changes the frame every frame: the path restarts when it ends
+        m.update(req, self.ctx, r.programs)
+        if m.error and m.error != self._motion_error:
+            self.error(m.error)
+        self._motion_error = m.error
 
     def _speed_vs_accuracy(self, key: tuple, estimate, snap) -> None:
         """One point per parameter set tried on this frame: AO + filter ms at full size
@@ -809,6 +841,7 @@ class Studio:
     def _before_exit(self) -> None:
         self.live.stop()
         self.decomposition.release()
+        self.motion.release()
         if self.renderer is not None:
             self.renderer.release()
             self.renderer = None
