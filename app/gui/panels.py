@@ -729,6 +729,7 @@ def _motion(app) -> None:
         imgui.push_text_wrap_pos(0)
         imgui.text_colored(ERROR_RED, m.error)
         imgui.pop_text_wrap_pos()
+    _motion_figures(m)
     algo = PRIMARY.name if m.run is None else m.run.algos[0]
     width = imgui.get_content_region_avail().x
     for which, title in (("flicker", "Flicker: |A_t − A_{t−1}|"), ("lit", "Lit")):
@@ -739,6 +740,10 @@ def _motion(app) -> None:
         imgui.text_disabled(f"{title} · {REGISTRY[algo].short} · frame {m.frames_done}")
         imgui.image(imgui.ImTextureRef(tex.glo), (width, width * h / w), (0, 1), (1, 0))
         extra.setdefault("motion_images", {})[which] = tuple(imgui.get_item_rect_min()) + (w, h)
+
+
+def _motion_figures(m) -> None:
+    """The path's figures per method, once its last frame is in."""
     if m.summary is None:
         imgui.text_disabled("play the path for its figures" if not m.playing else "playing…")
         return
