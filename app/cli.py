@@ -239,6 +239,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def _dispatch(argv: list[str]) -> int:
+    from app.batch.executor import TaskFailed
     from app.commands.options import UsageError
     from app.fileio import OutputError
     from app.gl.context import GLUnavailable
@@ -264,6 +265,7 @@ def _dispatch(argv: list[str]) -> int:
         OutputError,
         GLUnavailable,
         ShaderCompileError,
+        TaskFailed,
         ValueError,
     ) as exc:
         print(f"aostudio: error: {exc}", file=sys.stderr)

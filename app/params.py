@@ -665,6 +665,10 @@ class Params(Mapping):
     def __setattr__(self, key, value):
         raise AttributeError("Params is immutable; use replace()")
 
+    def __reduce__(self):
+        # Pickled as its values (batch tasks carry parameters to Dask workers and back).
+        return (Params, (dict(self._values),))
+
     def __getitem__(self, key):
         return self._values[key]
 

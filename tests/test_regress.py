@@ -276,3 +276,29 @@ def test_tolerance_overrides_apply_in_order(tmp_path):
     assert m.tolerance_for("gear_stage/default/default/hbao/64x36/filtered").rmse == 0.01
     t = m.tolerance_for("gear_stage/default/default/hbao/64x36/raw")
     assert (t.rmse, t.max_abs) == (0.02, 0.2)  # the later entry wins
+
+
+def test_stability_over_a_library_on_two_workers_matches_one_scene_at_a_time(tmp_path, cache):
+    """`stability --scenes GLOB` runs each scene as a task on the executor: the per-scene
+    results are those of `stability SCENE` in process."""
+    pytest.importorskip("distributed")
+    only = ["--only", "scene d24", "--only", "β = 1", "--size", "48x27", "--large", "none"]
+    glob_ = str(ASSET_DIR / "scenes" / "S[ac]*" / "*.gltf")  # SampleBuilding, SciFiHelmet
+    lib = tmp_path / "lib"
+    rc = main(["stability", "--scenes", glob_, *only, "--out", str(lib), "--workers", "2"])
+    assert rc == 0
+    index = (lib / "index.md").read_text(encoding="utf-8")
+    for name in ("SampleBuilding", "SciFiHelmet"):
+        assert f"[{name}]({name}/report.md)" in index
+        one = tmp_path / name
+        scene = next((ASSET_DIR / "scenes" / name).glob("*.gltf"))
+        assert main(["stability", str(scene), *only, "--out", str(one)]) == 0
+        a = json.loads((lib / name / "results.json").read_text(encoding="utf-8"))
+        b = json.loads((one / "results.json").read_text(encoding="utf-8"))
+        assert [(r["case"], r["algo"], r["verdict"]) for r in a] == [
+            (r["case"], r["algo"], r["verdict"]) for r in b
+        ]
+        assert len(a) == 8
+        for r, s in zip(a, b, strict=True):
+            assert r["a_mean"] == pytest.approx(s["a_mean"], abs=1e-6)
+            assert r["a_min"] == pytest.approx(s["a_min"], abs=1e-6)

@@ -20,7 +20,6 @@ from contextlib import contextmanager
 from typing import Any
 
 from app import ROOT
-from app.analysis.sweep import progress_bar
 
 CLUSTER_START_S = 120  # seconds to wait for a local cluster's workers
 
@@ -30,6 +29,11 @@ def cores() -> int:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return os.cpu_count() or 1
+
+
+class TaskFailed(RuntimeError):
+    """A task that did not come back from the cluster (its worker died, or its result could
+    not travel); the CLI reports it in one line."""
 
 
 class Executor:
@@ -43,6 +47,8 @@ class Executor:
     ) -> Iterator[Any]:
         """``fn(item)`` for each item, yielded as each finishes; the bar counts
         ``weight(item)`` per item (default 1)."""
+        from app.analysis.sweep import progress_bar
+
         weight = weight or (lambda _item: 1)
         bar = progress_bar(sum(weight(i) for i in items), label, enabled=progress, unit="render")
         try:
@@ -73,13 +79,22 @@ class DaskExecutor(Executor):
     ) -> Iterator[Any]:
         from distributed import as_completed
 
+        from app.analysis.sweep import progress_bar
+
         weight = weight or (lambda _item: 1)
         bar = progress_bar(sum(weight(i) for i in items), label, enabled=progress, unit="render")
         futures = [self.client.submit(fn, item, pure=False) for item in items]
         sizes = {f.key: weight(i) for f, i in zip(futures, items, strict=True)}
         try:
             for fut in as_completed(futures):
-                result = fut.result()
+                try:
+                    result = fut.result()
+                except Exception as exc:  # a worker died, or a result did not travel
+                    lines = str(exc).strip().splitlines()
+                    raise TaskFailed(
+                        f"{label}: a task failed on {self.description} "
+                        f"({type(exc).__name__}: {lines[-1] if lines else ''})"
+                    ) from None
                 bar.update(sizes[fut.key])
                 yield result
         finally:

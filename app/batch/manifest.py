@@ -309,7 +309,7 @@ def _scene_files(pattern: str, where: Path, at: str) -> list[Path]:
     return [path]
 
 
-def _labels(paths: list[Path]) -> dict[Path, str]:
+def scene_labels(paths: list[Path]) -> dict[Path, str]:
     """Each scene's name in case ids: its file stem, or more of its path where stems repeat."""
     by_stem: dict[str, list[Path]] = {}
     for p in paths:
@@ -369,7 +369,7 @@ def load(path: str | Path) -> Manifest:
             )
         files = _scene_files(entry["path"], where, f"{at}.path")
         entries.append((files, fields(entry, f"{at}.")))
-    labels = _labels(list(dict.fromkeys(p for files, _ in entries for p in files)))
+    labels = scene_labels(list(dict.fromkeys(p for files, _ in entries for p in files)))
     units: dict[str, Unit] = {}
     for files, f in entries:
         for scene in files:

@@ -110,6 +110,12 @@ def _state():
     return _local
 
 
+def worker_context():
+    """This worker thread's EGL context, opened on first use and kept (for any batch task;
+    use it inside ``with ctx:`` so it is current)."""
+    return _state().ctx
+
+
 def _shader_root(shaders: ShaderSet) -> Path:
     """The shaders as files, once per digest per machine (a worker on another machine gets
     its own copy); written to a temporary folder and renamed, so a reader never sees half."""

@@ -14,7 +14,15 @@ from app import DEFAULT_SCENE, ROOT
 from app.frontend import UsageError, load_scene_arg, resolve_camera, resolve_params
 from app.params import TABLE
 
-__all__ = ["UsageError", "add_scene_options", "has_display", "parse_size", "scene_setup"]
+__all__ = [
+    "UsageError",
+    "add_executor_options",
+    "add_scene_options",
+    "check_executor_options",
+    "has_display",
+    "parse_size",
+    "scene_setup",
+]
 
 
 def parse_vec3(text: str) -> tuple[float, float, float]:
@@ -101,3 +109,25 @@ def scene_setup(args, say=print):
     scene = load_scene_arg(args.scene)
     camera = camera_of(args, scene)
     return scene, camera, params_of(args, scene, say=say, camera=camera)
+
+
+def add_executor_options(p: argparse.ArgumentParser) -> None:
+    """Where batch work over a library runs (app/batch/executor.py)."""
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="local Dask worker processes (default: one per core); 1 = in this process",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="send the work to an existing Dask cluster (tcp://host:8786)",
+    )
+
+
+def check_executor_options(args) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be >= 1")
+    if args.workers is not None and args.scheduler is not None:
+        raise UsageError("--workers and --scheduler: give one (the cluster has its own workers)")

@@ -22,6 +22,8 @@ REPORT_OUTPUTS = ("report.json", "report.html", "images/*.png")
 
 
 def register(sub) -> None:
+    from app.commands.options import add_executor_options
+
     p = sub.add_parser(
         "regress",
         help="shader regression tests: record a baseline of a scene library, check against it",
@@ -46,17 +48,7 @@ def register(sub) -> None:
             metavar="DIR",
             help="a modified copy of shaders/ to render with (default: the shipped shaders)",
         )
-        q.add_argument(
-            "--workers",
-            type=int,
-            metavar="N",
-            help="local Dask worker processes (default: one per core); 1 = in this process",
-        )
-        q.add_argument(
-            "--scheduler",
-            metavar="ADDRESS",
-            help="send the cases to an existing Dask cluster (tcp://host:8786)",
-        )
+        add_executor_options(q)
         q.add_argument(
             "--no-cache",
             action="store_true",
@@ -79,12 +71,9 @@ def _common(args):
     """(manifest, shaders) for either verb; bad input raises (exit 2)."""
     from app.batch import manifest as manifest_mod
     from app.batch.render import read_shaders
-    from app.commands.options import UsageError
+    from app.commands.options import check_executor_options
 
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers {args.workers}: must be >= 1")
-    if args.workers is not None and args.scheduler is not None:
-        raise UsageError("--workers and --scheduler: give one (the cluster has its own workers)")
+    check_executor_options(args)
     return manifest_mod.load(args.manifest), read_shaders(args.shaders)
 
 

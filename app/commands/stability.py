@@ -35,7 +35,7 @@ OUTPUTS = ("report.md", "report.html", "results.json", "overview.png", "thumbs/*
 
 
 def register(subparsers) -> None:
-    from app.commands.options import add_scene_options, parse_size
+    from app.commands.options import add_executor_options, add_scene_options, parse_size
 
     p = subparsers.add_parser(
         "stability",
@@ -74,6 +74,17 @@ def register(subparsers) -> None:
         help="replace the earlier report in --out (its thumbnails and files that this run "
         "does not write again are removed)",
     )
+    lib = p.add_argument_group(
+        "a scene library (the camera, size, preset and --set options apply to each scene)"
+    )
+    lib.add_argument(
+        "--scenes",
+        metavar="GLOB",
+        help="run the matrix on every .gltf/.glb the glob matches (** for subfolders), one "
+        "scene per task on the executor; DIR/<scene>/ gets each report and DIR/index.md, "
+        "DIR/index.html the summary",
+    )
+    add_executor_options(lib)
     p.set_defaults(func=cmd_stability)
 
 
@@ -92,6 +103,10 @@ def cmd_stability(args) -> int:
     cases = [c for c in S.CASES if not args.only or any(t in c.name for t in args.only)]
     if not cases:
         raise UsageError(f"--only {args.only}: no case matches; names: {', '.join(S.BY_NAME)}")
+    if args.scenes is not None:
+        return cmd_stability_library(args, cases, algos)
+    if args.workers is not None or args.scheduler is not None:
+        raise UsageError("--workers and --scheduler go with --scenes GLOB (a library)")
     folder = ResultsFolder(args.out, "stability", OUTPUTS, force=args.force)
     folder.check()
     scene, camera, params = scene_setup(args)
@@ -106,7 +121,17 @@ def cmd_stability(args) -> int:
     finally:
         ctx.release()
     elapsed = time.perf_counter() - t0
-    meta = {
+    meta = report_meta(scene, camera, params, args, algos, device, elapsed)
+    with folder.writing() as written:
+        path = folder.final(write_report(folder.path, results, meta))
+    folder.finish(written)
+    print(f"{summary_line(results)} ({elapsed:.0f} s)")
+    print(path)
+    return 1 if any(r.verdict in PROBLEMS for r in results) else 0
+
+
+def report_meta(scene, camera, params, args, algos, device: str, seconds: float) -> dict:
+    return {
         "scene": str(scene.path or scene.name),
         "scene_name": scene.name,
         "triangles": scene.triangle_count,
@@ -116,15 +141,124 @@ def cmd_stability(args) -> int:
         "large": args.large,
         "algos": algos,
         "device": device,
-        "seconds": elapsed,
+        "seconds": seconds,
         "params": params,
     }
+
+
+# --- a scene library: one scene per task on the executor (app/batch/executor.py) -------------
+LIBRARY_OUTPUTS = ("index.md", "index.html", *(f"*/{o}" for o in OUTPUTS))
+SCENE_ARGS = ("camera", "look_from", "look_at", "fov", "size", "large", "preset", "set")
+
+
+def matrix_task(job: tuple) -> tuple[str, list | None, dict]:
+    """On a worker: (label, results, meta) of the matrix on one scene; a scene that cannot be
+    set up comes back as (label, None, {"error": why})."""
+    import argparse
+
+    from app.batch.render import worker_context
+    from app.commands.options import scene_setup
+    from app.gl.context import renderer_name
+
+    label, path, fields, names, algos = job
+    args = argparse.Namespace(scene=path, **fields)
+    ctx = worker_context()
+    with ctx:
+        try:
+            scene, camera, params = scene_setup(args, say=lambda _m: None)
+        except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
+            return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
+        cases = [S.BY_NAME[n] for n in names]
+        inputs = S.Inputs(scene, camera, params, tuple(args.size), args.large or DEFAULT_LARGE)
+        t0 = time.perf_counter()
+        results = S.run_matrix(ctx, inputs, cases, algos, large=args.large is not None)
+        meta = report_meta(
+            scene, camera, params, args, algos, renderer_name(ctx), time.perf_counter() - t0
+        )
+    return label, results, meta
+
+
+def cmd_stability_library(args, cases, algos) -> int:
+    import glob
+
+    from app.batch.executor import executor
+    from app.batch.manifest import SCENE_SUFFIXES, scene_labels
+    from app.commands.options import UsageError, check_executor_options
+    from app.fileio import ResultsFolder, atomic_write_text
+
+    check_executor_options(args)
+    if args.scene is not None:
+        raise UsageError(f"{args.scene} and --scenes {args.scenes}: give one scene or a glob")
+    paths = sorted(
+        Path(p).resolve()
+        for p in glob.glob(args.scenes, recursive=True)
+        if Path(p).suffix.lower() in SCENE_SUFFIXES and Path(p).is_file()
+    )
+    if not paths:
+        raise UsageError(f"--scenes {args.scenes}: matches no .gltf/.glb file; check the glob")
+    labels = scene_labels(paths)
+    folder = ResultsFolder(args.out, "stability", LIBRARY_OUTPUTS, force=args.force)
+    folder.check()
+    fields = {k: getattr(args, k) for k in SCENE_ARGS}
+    names = [c.name for c in cases]
+    jobs = [(labels[p], str(p), fields, names, algos) for p in paths]
+    done: dict[str, tuple] = {}
+    print(f"stability on {len(jobs)} scenes…", flush=True)
+    with executor(args.workers, args.scheduler) as ex:
+        for label, results, meta in ex.map(matrix_task, jobs, "stability"):
+            done[label] = (results, meta)
+            line = meta["error"] if results is None else summary_line(results)
+            print(f"{label}: {line}", flush=True)
+        where = ex.description
+    rows, bad = [], 0
     with folder.writing() as written:
-        path = folder.final(write_report(folder.path, results, meta))
+        for label in (labels[p] for p in paths):
+            results, meta = done[label]
+            if results is None:
+                bad += 1
+                rows.append((label, None, meta["error"]))
+                continue
+            write_report(folder.path / label, results, meta)
+            bad += any(r.verdict in PROBLEMS for r in results)
+            rows.append((label, results, meta["seconds"]))
+        md, page = _library_index(rows, args, where)
+        atomic_write_text(folder.path / "index.md", md)
+        atomic_write_text(folder.path / "index.html", page)
     folder.finish(written)
-    print(f"{summary_line(results)} ({elapsed:.0f} s)")
-    print(path)
-    return 1 if any(r.verdict in PROBLEMS for r in results) else 0
+    print(f"{len(jobs) - bad} of {len(jobs)} scenes without a failure")
+    print(args.out / "index.md")
+    return 1 if bad else 0
+
+
+def _library_index(rows, args, where: str) -> tuple[str, str]:
+    """index.md and index.html: one line per scene, linking to its report."""
+    md = [
+        "# Stability matrix over a scene library",
+        "",
+        f"`--scenes {args.scenes}` · {args.size[0]}x{args.size[1]} · {where}",
+        "",
+        "| scene | checks | pass | n/a | FAIL | error | seconds |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    trs = []
+    for label, results, extra in rows:
+        if results is None:
+            md.append(f"| {label} | — | — | — | — | setup: {extra} | — |")
+            trs.append(f"<tr><td>{html.escape(label)}</td><td colspan=6>{html.escape(extra)}</td>")
+            continue
+        c = S.summary(results)
+        cells = [len(results), c["pass"], c["n/a"], c["FAIL"], c["error"], f"{extra:.0f}"]
+        md.append(f"| [{label}]({label}/report.md) | " + " | ".join(map(str, cells)) + " |")
+        link = f'<a href="{html.escape(label)}/report.html">{html.escape(label)}</a>'
+        trs.append(f"<tr><td>{link}</td>" + "".join(f"<td>{x}</td>" for x in cells) + "</tr>")
+    page = (
+        "<!doctype html><meta charset=utf-8><title>stability: library</title>"
+        "<h1>Stability matrix over a scene library</h1>"
+        f"<p><code>--scenes {html.escape(args.scenes)}</code> · {html.escape(where)}</p>"
+        "<table border=1 cellpadding=4><tr><th>scene<th>checks<th>pass<th>n/a<th>FAIL<th>error"
+        "<th>seconds</tr>" + "".join(trs) + "</table>"
+    )
+    return "\n".join(md) + "\n", page
 
 
 def summary_line(results) -> str:
