@@ -16,6 +16,7 @@ scene by λ then leaves its AO unchanged.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -38,6 +39,12 @@ MAX_BANDS = 8
 MAX_VO_SAMPLES = 64
 MAX_HBAO_DIRECTIONS = 32
 MAX_HBAO_STEPS = 32
+MAX_GTAO_SLICES = 16
+MAX_GTAO_STEPS = 16
+# The noise patterns over time (the ``noise`` entry) and the default turn per frame: the golden
+# angle 360°·(2 − φ), which keeps any run of consecutive frames' turns evenly spread.
+NOISE_PATTERNS = ("fixed", "rotated")
+GOLDEN_ANGLE_DEG = 360.0 * (2.0 - (1.0 + math.sqrt(5.0)) / 2.0)
 # AO resolution scales the pipeline offers (app/passes/upsample.py).
 AO_SCALES = (1.0, 0.5)
 
@@ -54,6 +61,21 @@ EPSILON_PER_R2 = 1e-5
 
 class ParamError(ValueError):
     """A parameter name or value that the table refuses; the message says why and what fits."""
+
+
+# How a number is spelled in --set and the GUI's fields: ASCII digits, an optional sign,
+# point and exponent. float() alone also takes '１２' (full-width), ' 12 ' and '1_2'.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+
+
+def _as_given(value: Any) -> str:
+    """A value as the user gave it, for a message: never rounded into the range it breaks."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, float):
+        short = f"{value:g}"
+        return short if float(short) == value else repr(value)  # repr: exact, shortest
+    return str(value)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -105,6 +127,7 @@ class Param:
     def coerce(self, value: Any, where: str = "") -> Any:
         """Check and convert one value; raise ParamError naming the parameter and the range."""
         at = f"{where}{self.name}"
+        given = _as_given(value)
         if self.type is bool:
             if isinstance(value, bool):
                 return value
@@ -120,10 +143,9 @@ class Param:
         if isinstance(value, bool):
             raise ParamError(f"{at} = {value!r}: must be {self.range_text()}")
         if isinstance(value, str):
-            try:
-                value = float(value)
-            except ValueError:
-                raise ParamError(f"{at} = {value!r}: must be {self.range_text()}") from None
+            if not _NUMBER.fullmatch(value):
+                raise ParamError(f"{at} = {value!r}: must be {self.range_text()}")
+            value = float(value)
         if not isinstance(value, int | float) or not math.isfinite(value):
             raise ParamError(f"{at} = {value!r}: must be {self.range_text()}")
         if self.type is int:
@@ -133,9 +155,9 @@ class Param:
         else:
             value = float(value)
         if self.choices and value not in self.choices:
-            raise ParamError(f"{at} = {value:g}: must be {self.range_text()}")
+            raise ParamError(f"{at} = {given}: must be {self.range_text()}")
         if self.step and (value - int(self.lo or 0)) % self.step:
-            raise ParamError(f"{at} = {value:g}: must be {self.range_text()}")
+            raise ParamError(f"{at} = {given}: must be {self.range_text()}")
         too_low = self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo)
         too_high = self.hi is not None and value > self.hi
         if too_low or too_high:
@@ -145,7 +167,7 @@ class Param:
             else:
                 must = f"must be {self.range_text()}"
             unit = f" ({self.unit})" if self.unit and "(" not in must else ""
-            raise ParamError(f"{at} = {value:g}: {must}{unit}")
+            raise ParamError(f"{at} = {given}: {must}{unit}")
         return value
 
 
@@ -309,6 +331,37 @@ TABLE: tuple[Param, ...] = (
         type=bool,
         group="engine",
         doc="Multiply each sample by H(r − ‖v‖), the earlier form of the estimator.",
+        section="ao",
+    ),
+    Param(
+        name="noise",
+        symbol="φ(t)",
+        label="Noise pattern",
+        unit="",
+        default="fixed",
+        type=str,
+        choices=NOISE_PATTERNS,
+        group="engine",
+        stage="noise",
+        doc="The per-pixel rotation of every method's sample pattern over time: fixed = the "
+        "talk's per-pixel hash, the same every frame (fixed to the screen); rotated = the hash "
+        "turned by noise_step more every frame, for an engine whose temporal resolve averages "
+        "frames (without one it flickers: aostudio motion).",
+        section="ao",
+    ),
+    Param(
+        name="noise_step",
+        symbol="Δφ",
+        label="Noise rotation per frame",
+        unit="°/frame",
+        default=GOLDEN_ANGLE_DEG,
+        lo=0.0,
+        hi=360.0,
+        group="engine",
+        stage="noise",
+        doc="With noise = rotated: how far the pattern turns each frame (frame f adds f·Δφ to "
+        "every pixel's rotation). The golden angle 137.5° visits the turns evenly over any run "
+        "of frames; ignored when noise = fixed.",
         section="ao",
     ),
     Param(
@@ -612,6 +665,105 @@ TABLE: tuple[Param, ...] = (
         doc="The projected radius is clamped to this many pixels (near the camera); scaled "
         "with height like the guard band.",
     ),
+    # --- GTAO (Jimenez, Wu, Pesce, Jarabo 2016; XeGTAO; docs/algorithms.md §4b) ---------------
+    Param(
+        name="gtao_R",
+        symbol="R",
+        label="GTAO radius",
+        unit="m",
+        default=1.0,
+        lo=R_MIN,
+        hi=R_MAX,
+        log=True,
+        group="gtao",
+        stage="gtao",
+        doc="World-space radius: the hemisphere's visibility is measured within R (the `ao` "
+        "truth's radius). Scene default: the same as r. At least R_MIN = 1e-12 m.",
+        per_r=(1.0, 1),
+    ),
+    Param(
+        name="gtao_slices",
+        symbol="N_φ",
+        label="GTAO slices",
+        unit="",
+        default=3,
+        lo=1,
+        hi=MAX_GTAO_SLICES,
+        kind="define",
+        type=int,
+        group="gtao",
+        stage="gtao",
+        doc="Slices per pixel: screen directions over half a turn, each searched on both "
+        "sides (XeGTAO: 2 medium, 3 high, 9 ultra). Recompiles the shader.",
+    ),
+    Param(
+        name="gtao_steps",
+        symbol="N_s",
+        label="GTAO steps per side",
+        unit="",
+        default=3,
+        lo=1,
+        hi=MAX_GTAO_STEPS,
+        kind="define",
+        type=int,
+        group="gtao",
+        stage="gtao",
+        doc="Depth taps per side of each slice at most (XeGTAO: 2–3); fewer where the radius "
+        "covers fewer pixels. Taps per pixel = slices × 2 × steps. Recompiles the shader.",
+    ),
+    Param(
+        name="gtao_falloff",
+        symbol="f",
+        label="GTAO falloff range",
+        unit="× R",
+        default=0.2,
+        lo=0.0,
+        hi=1.0,
+        group="gtao",
+        stage="gtao",
+        doc="A tap's weight fades from 1 at (1 − f)·R to 0 at R. 0 = a hard edge at R (the "
+        "`ao` truth's); XeGTAO ships 0.615, softer and less noisy.",
+    ),
+    Param(
+        name="gtao_thickness",
+        symbol="τ",
+        label="GTAO thickness heuristic",
+        unit="",
+        default=0.0,
+        lo=0.0,
+        hi=1.0,
+        group="gtao",
+        stage="gtao",
+        doc="A tap below the current horizon pulls it down by τ of the way: 0 = every "
+        "occluder is infinitely thick (the plain maximum); higher = thin objects shadow less "
+        "of what lies behind them.",
+    ),
+    Param(
+        name="gtao_contrast",
+        symbol="c",
+        label="GTAO contrast",
+        unit="",
+        default=1.0,
+        lo=0.0,
+        hi=10.0,
+        group="gtao",
+        stage="gtao",
+        doc="Strength: A = 1 − c·(1 − V), V the estimated cosine-weighted visibility. c = 1 "
+        "is V itself, the estimate of the ray-traced `ao` truth.",
+    ),
+    Param(
+        name="gtao_max_radius_px",
+        symbol="r′_max",
+        label="GTAO max radius",
+        unit="px at 720p",
+        default=128.0,
+        lo=1.0,
+        hi=8192.0,
+        group="gtao",
+        stage="gtao",
+        doc="The projected radius is clamped to this many pixels (near the camera); scaled "
+        "with height like the guard band.",
+    ),
 )
 
 BY_NAME: Mapping[str, Param] = MappingProxyType({p.name: p for p in TABLE})
@@ -730,8 +882,8 @@ def parse_assignments(items: Iterable[str]) -> dict[str, Any]:
         name = name.strip()
         if not sep or not name:
             raise ParamError(f"--set {item!r}: expected NAME=VALUE, e.g. --set sigma=1.5")
-        if name not in ALIASES:
-            value = lookup(name).coerce(value.strip())
+        if name not in ALIASES:  # the value as typed: 'face ' is not the table's 'face'
+            value = lookup(name).coerce(value)
         out[name] = value
     return out
 

@@ -22,6 +22,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "app.fileio",
             "app.interrupts",
             "app.camera",
+            "app.camera_path",
+            "app.gltf_data",
             "app.scene",
             "app.synthetic",
             "app.presets",

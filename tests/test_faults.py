@@ -340,7 +340,21 @@ def cached_reference(gl, tmp_path_factory):
     return entry.name, entry.read_bytes(), np.load(folder / "a.npy")
 
 
-@pytest.mark.parametrize("damage", ["truncated", "empty", "wrong version", "missing array"])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "truncated",
+        "empty",
+        "wrong version",
+        "missing array",
+        # issue 21, row 3: entries that load but hold the wrong content
+        "wrong length",
+        "NaN sums",
+        "float32 sums",
+        "sums past N",
+        "another key",
+    ],
+)
 def test_corrupted_reference_cache_is_reported_and_recomputed(
     cached_reference, tmp_path, capsys, monkeypatch, damage
 ):
@@ -357,10 +371,21 @@ def test_corrupted_reference_cache_is_reported_and_recomputed(
     else:
         with np.load(entry) as z:
             arrays = dict(z)
+        first_sum = next(k for k in arrays if k.startswith("sum_"))
         if damage == "wrong version":
             arrays["format"] = np.array(999)
-        else:
-            arrays.pop(next(k for k in arrays if k.startswith("sum_")))
+        elif damage == "missing array":
+            arrays.pop(first_sum)
+        elif damage == "wrong length":
+            arrays[first_sum] = arrays[first_sum][:10]
+        elif damage == "NaN sums":
+            arrays[first_sum][3] = np.nan
+        elif damage == "float32 sums":
+            arrays[first_sum] = arrays[first_sum].astype(np.float32)
+        elif damage == "sums past N":
+            arrays[first_sum][0] = float(arrays["rays_done"]) + 1
+        else:  # a good entry of another frame, copied under this one's name
+            arrays["key"] = np.array("0" * 40)
         with open(entry, "wb") as f:
             np.savez(f, **arrays)
     code, _, err = run(argv, capsys)
@@ -1220,3 +1245,226 @@ def test_tunes_three_files_are_replaced_together_or_not_at_all(gl, tmp_path, fau
         assert "Traceback" not in res.stderr and last.startswith("aostudio: error: "), last
         assert "tuned.report.json" in last and "file size limit" in last, last
     assert snapshot(out.parent) == before  # no file replaced, no backup, no temporary
+
+
+# --- issue 21, row 2: presets and scenes are regular files of a stated size ---------------------
+
+
+@pytest.fixture
+def odd_inputs(tmp_path):
+    """A FIFO, a sparse file past each cap and /dev/zero, by kind of input."""
+    fifo_json, fifo_glb = tmp_path / "fifo.json", tmp_path / "fifo.glb"
+    os.mkfifo(fifo_json)
+    os.mkfifo(fifo_glb)
+    big_json, big_glb = tmp_path / "big.json", tmp_path / "big.glb"
+    with open(big_json, "wb") as f:
+        f.truncate(P.MAX_PRESET_BYTES + 1)
+    from app.scene import MAX_SCENE_BYTES
+
+    with open(big_glb, "wb") as f:
+        f.truncate(MAX_SCENE_BYTES + 1)
+    return {
+        "preset": [
+            ("/dev/zero", "is a device, not a regular file"),
+            (fifo_json, "is a FIFO, not a regular file"),
+            (big_json, f"is larger than a preset may be ({P.MAX_PRESET_BYTES:,} bytes)"),
+        ],
+        "scene": [
+            ("/dev/zero", "not a regular file"),
+            (fifo_glb, "not a regular file"),
+            (big_glb, f"is larger than a scene may be ({MAX_SCENE_BYTES:,} bytes)"),
+        ],
+    }
+
+
+def test_a_preset_that_is_a_device_fifo_or_too_large_is_one_line_at_once(odd_inputs, tmp_path):
+    for path, needle in odd_inputs["preset"]:
+        t0 = time.monotonic()
+        res = sub(["preset", "validate", path], timeout=30)
+        assert res.returncode == 1 and "Traceback" not in res.stderr
+        line = res.stderr.splitlines()[0]
+        assert line.startswith(f"{path}: ") and needle in line, res.stderr
+        out = tmp_path / "a.png"
+        res = sub(["render", *TINY, "--preset", path, "--out", out], timeout=30)
+        assert res.returncode == 2
+        one_error_line(res.stderr, f"{path}: {needle}")
+        assert not out.exists() and time.monotonic() - t0 < 25  # neither blocked nor read it all
+
+
+def test_a_scene_that_is_a_device_fifo_or_too_large_is_one_line_at_once(odd_inputs, tmp_path):
+    for path, needle in odd_inputs["scene"]:
+        res = sub(["render", path, *TINY, "--out", tmp_path / "a.png"], timeout=30)
+        assert res.returncode == 2
+        one_error_line(res.stderr, f"{path}: ", needle)
+
+
+def test_read_limited_stops_at_the_cap_when_the_size_lies(tmp_path):
+    """/proc files say 0 bytes; a file may grow: the chunked read stops at the cap."""
+    assert fileio.read_limited("/proc/self/status", 1 << 20).startswith(b"Name:")
+    with pytest.raises(fileio.InputError, match="larger than a preset may be"):
+        fileio.read_limited("/proc/self/status", 10, "preset")
+
+
+# --- issue 21, rows 4, 5, 13: --set says the real reason, the value as given, the table's spelling
+
+
+@pytest.mark.parametrize(
+    "assignment,reason",
+    [
+        ("s=1", "max_bands = 3 > s = 1: every band needs at least one sample; lower max_bands"),
+        ("s=2", "max_bands = 3 > s = 2"),
+        ("samples_per_band=0", "samples_per_band = 0: must be an integer in [1, 96]"),
+    ],
+)
+def test_a_bad_sample_count_names_itself_not_the_scenes_scale(assignment, reason, capsys):
+    code, _, err = run(["render", *TINY, "--set", assignment, "--out", "/tmp/unused.png"], capsys)
+    assert code == 2
+    line = one_error_line(err, reason)
+    assert "--set r=" not in line and "m across" not in line
+
+
+def test_a_value_just_past_its_range_is_shown_as_given(tmp_path, capsys):
+    """k = 100.0001 was shown as 'k = 100' (rounded into the range it breaks); so for every
+    bounded number in the table."""
+    from app.params import TABLE
+
+    checked = 0
+    for p in TABLE:
+        if p.type not in (int, float) or p.choices or p.step:
+            continue
+        for bound, past in ((p.hi, 1.000001), (p.lo, 0.999999)):
+            if bound is None or bound == 0 or (p.type is int):
+                continue
+            value = repr(bound * past)
+            argv = ["preset", "export", "--set", f"{p.name}={value}", "--out", tmp_path / "x.json"]
+            code, _, err = run(argv, capsys)
+            assert code == 2, (p.name, value)
+            one_error_line(err, f"{p.name} = {value}: must be")
+            checked += 1
+    assert checked >= 15
+
+
+@pytest.mark.parametrize(
+    "assignment", ["normals=face ", "normals= face", "s=１２", "s=1_2", "k=٣", "k= 2", "s=12 "]
+)
+def test_set_takes_the_tables_spelling_only(assignment, tmp_path, capsys):
+    name, _, value = assignment.partition("=")
+    code, _, err = run(["preset", "export", "--set", assignment, "--out", tmp_path / "x"], capsys)
+    assert code == 2
+    one_error_line(err, f"{name} = {value!r}: must be")
+
+
+# --- issue 21, row 6: lengths beyond float32 or the scene's scale -------------------------------
+
+
+@pytest.mark.parametrize(
+    "flags,needle",
+    [
+        (["--thickness", "1e300"], "--thickness 1e+300: beyond what the scene's scale allows"),
+        (["--thickness", "2e5"], "at most 1.737e+05 m, 10000 × the 17.37 m diagonal"),
+        (["--look-from", "1e30,0,0"], "1e+30 m from the scene, beyond what its scale allows"),
+    ],
+)
+def test_errors_refuses_lengths_the_scene_cannot_hold(flags, needle, tmp_path, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy overflow on the way
+        code, stdout, err = run(["errors", *TINY, *flags, "--out", tmp_path / "e"], capsys)
+    assert code == 2
+    one_error_line(err, needle)
+    assert not (tmp_path / "e").exists()
+
+
+def test_a_coordinate_beyond_float32_is_refused_by_the_parser(tmp_path):
+    res = sub(["errors", *TINY, "--look-from", "1e40,0,0", "--out", tmp_path / "e"])
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.endswith(
+        "argument --look-from: '1e40,0,0': beyond float32's range (±3.4e+38)"
+        ", where the shaders work"
+    ), last
+    assert not (tmp_path / "e").exists()
+
+
+# --- issue 21, row 7: the GUI self-test's --out -------------------------------------------------
+
+
+@pytest.mark.parametrize("where", ["a file", "under a file", "read-only"])
+def test_gui_selftest_out_that_cannot_be_a_folder_is_one_line(where, under_a_file, read_only):
+    out = {
+        "a file": under_a_file,
+        "under a file": under_a_file / "results",
+        "read-only": read_only / "results",
+    }[where]
+    cmd = [sys.executable, "-m", "app.gui.selftest", "--out", str(out), "--null-platform"]
+    cmd, fn = unprivileged(cmd) if where == "read-only" else (cmd, None)
+    res = subprocess.run(
+        cmd, capture_output=True, text=True, cwd=ROOT, env=env(), timeout=60, preexec_fn=fn
+    )
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert lines[0].startswith(f"selftest: error: --out {out}: "), lines[0]
+    needle = {"a file": "is a file", "under a file": "is a file", "read-only": "permission denied"}
+    assert needle[where] in lines[0]
+
+
+# --- issue 21, row 8: the real reason a folder cannot take a file --------------------------------
+
+
+@pytest.fixture
+def read_only_fs(tmp_path):
+    """A tmpfs mounted read-only (EROFS, whoever writes), unmounted after."""
+    d = tmp_path / "rofs"
+    d.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("EROFS variant: mounting a read-only tmpfs needs root")
+    res = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(d)],
+        capture_output=True,
+        text=True,
+    )
+    if res.returncode != 0:
+        pytest.skip(f"EROFS variant: cannot mount a tmpfs here ({res.stderr.strip()})")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+
+
+@pytest.mark.parametrize("where", ["read-only file system", "/proc"])
+def test_out_on_a_read_only_or_pseudo_file_system_names_it(where, request, capsys):
+    folder = request.getfixturevalue("read_only_fs") if where != "/proc" else Path("/proc")
+    out = folder / "x.npy"
+    code, _, err = run(["render", *TINY, "--out", out], capsys)
+    assert code == 2
+    line = one_error_line(err, f"--out {out}: cannot write there: ")
+    assert "bytes free" not in line and "room" not in line
+    assert ("read-only file system" if where != "/proc" else "like /proc or /sys") in line
+
+
+# --- issue 21, row 9: output that cannot reach stdout -------------------------------------------
+
+
+@pytest.mark.parametrize("stdout", ["closed", "/dev/full"])
+def test_bench_json_to_a_closed_or_full_stdout_fails_in_one_line(gl, stdout, tmp_path):
+    argv = command(["bench", *TINY, "--repeat", "1", "--json"])
+    if stdout == "closed":
+        res = subprocess.run(
+            argv,
+            stdout=None,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+            env=env(tmp_path),
+            timeout=120,
+            preexec_fn=lambda: os.close(1),
+        )
+        why = "standard output: closed (>&-); the output was lost"
+    else:
+        with open("/dev/full", "w") as full:
+            res = subprocess.run(
+                argv, stdout=full, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env(tmp_path)
+            )
+        why = "standard output: No space left on device; the output was lost"
+    assert res.returncode == 2, res.stderr
+    one_error_line(res.stderr.replace("r = ", "notice: r = "), why)  # after the r = … line
