@@ -11,6 +11,7 @@ shader does not compile (the compiler's message is its reason), or when the base
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -72,6 +73,10 @@ def render_all(
             if use_cache:
                 store.store(res)
             results[res.unit_id] = res
+    for message in dict.fromkeys(
+        w for r in results.values() for w in r.provenance.get("scene_warnings", ())
+    ):
+        print(f"aostudio: warning: {message}", file=sys.stderr)
     return results
 
 

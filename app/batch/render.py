@@ -155,14 +155,25 @@ def _scene(st, path: Path):
 
     stat = path.stat()
     key = (str(path), stat.st_mtime_ns, stat.st_size)
-    scene = st.scenes.get(key)
-    if scene is None:
-        scene = load_scene_arg(path)
-        st.scenes[key] = scene
+    entry = st.scenes.get(key)
+    if entry is None:
+        entry = st.scenes[key] = caught_warnings(load_scene_arg, path)
         while len(st.scenes) > SCENES_KEPT:
             st.scenes.popitem(last=False)
     st.scenes.move_to_end(key)
-    return key, scene
+    scene, warned = entry
+    return key, scene, warned
+
+
+def caught_warnings(fn, *args, **kwargs):
+    """(fn(...), the messages of the warnings it raised): a worker's warnings travel back
+    with its result, for the client to name once, instead of going to the worker's stderr."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        value = fn(*args, **kwargs)
+    return value, list(dict.fromkeys(str(w.message) for w in seen))
 
 
 def _pipeline(st, scene_key, scene, shaders: ShaderSet, size, params):
@@ -258,7 +269,8 @@ def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
     unit = task.unit
     stage = "scene"
     try:
-        scene_key, scene = _scene(st, unit.scene)
+        scene_key, scene, warned = _scene(st, unit.scene)
+        out.provenance["scene_warnings"] = warned
         stage = "setup"
         cam = unit.camera
         camera = resolve_camera(

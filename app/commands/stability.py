@@ -156,7 +156,7 @@ def matrix_task(job: tuple) -> tuple[str, list | None, dict]:
     set up comes back as (label, None, {"error": why})."""
     import argparse
 
-    from app.batch.render import worker_context
+    from app.batch.render import caught_warnings, worker_context
     from app.commands.options import scene_setup
     from app.gl.context import renderer_name
 
@@ -165,7 +165,9 @@ def matrix_task(job: tuple) -> tuple[str, list | None, dict]:
     ctx = worker_context()
     with ctx:
         try:
-            scene, camera, params = scene_setup(args, say=lambda _m: None)
+            (scene, camera, params), warned = caught_warnings(
+                scene_setup, args, say=lambda _m: None
+            )
         except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
             return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
         cases = [S.BY_NAME[n] for n in names]
@@ -175,6 +177,7 @@ def matrix_task(job: tuple) -> tuple[str, list | None, dict]:
         meta = report_meta(
             scene, camera, params, args, algos, renderer_name(ctx), time.perf_counter() - t0
         )
+    meta["warnings"] = warned
     return label, results, meta
 
 
@@ -209,6 +212,8 @@ def cmd_stability_library(args, cases, algos) -> int:
             done[label] = (results, meta)
             line = meta["error"] if results is None else summary_line(results)
             print(f"{label}: {line}", flush=True)
+            for message in meta.get("warnings", ()):
+                print(f"aostudio: warning: {message}", file=sys.stderr, flush=True)
         where = ex.description
     rows, bad = [], 0
     with folder.writing() as written:
