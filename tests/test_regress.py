@@ -302,3 +302,30 @@ def test_stability_over_a_library_on_two_workers_matches_one_scene_at_a_time(tmp
         for r, s in zip(a, b, strict=True):
             assert r["a_mean"] == pytest.approx(s["a_mean"], abs=1e-6)
             assert r["a_min"] == pytest.approx(s["a_min"], abs=1e-6)
+
+
+def test_a_json_manifest_makes_the_same_cases(tmp_path):
+    import tomllib
+
+    from app.batch.manifest import load
+
+    toml_path = write_manifest(tmp_path)
+    doc = tomllib.loads(toml_path.read_text(encoding="utf-8"))
+    json_path = tmp_path / "library.json"
+    json_path.write_text(json.dumps(doc), encoding="utf-8")
+    a, b = load(toml_path), load(json_path)
+    assert a.case_ids == b.case_ids and len(a.case_ids) == 12
+    assert a.tolerance == b.tolerance
+
+
+def test_a_damaged_baseline_is_exit_2(library, tmp_path, capsys, cache):
+    _, manifest, base = library
+    copy = tmp_path / "baseline"
+    shutil.copytree(base, copy)
+    (copy / "baseline.json").write_text("{not json", encoding="utf-8")
+    rc = main(
+        ["regress", "check", str(manifest), "--baseline", str(copy)]
+        + ["--out", str(tmp_path / "r"), "--workers", "1"]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "baseline.json" in err[0] and "record" in err[0]
