@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import struct
@@ -141,6 +142,14 @@ def one_error_line(err: str, *needles: str) -> str:
     for n in needles:
         assert str(n) in lines[0], (n, err)
     return lines[0]
+
+
+def without_estimates(err: str) -> str:
+    """stderr less the one line a long trace prints with its time left (app/analysis/
+    reference.py trace_to)."""
+    return "".join(
+        ln for ln in err.splitlines(keepends=True) if not ln.rstrip().endswith("Ctrl-C stops it)")
+    )
 
 
 def sha(path: Path) -> str:
@@ -491,7 +500,7 @@ def test_ctrl_c_at_any_moment_is_rc_130_one_line_and_untouched_outputs(gl, tmp_p
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 130, (delay, err)
-        assert err == "aostudio: interrupted\n", (delay, err)
+        assert without_estimates(err) == "aostudio: interrupted\n", (delay, err)
         assert sha(out) == before and temporaries(tmp_path) == []
 
 
@@ -801,7 +810,7 @@ def test_sigterm_during_a_render_is_rc_143_one_line_and_untouched_outputs(gl, tm
     time.sleep(2.5)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143 and err == "aostudio: terminated\n"
+    assert proc.returncode == 143 and without_estimates(err) == "aostudio: terminated\n"
     assert out.read_bytes() == b"earlier" and temporaries(tmp_path) == []
 
 
@@ -1063,17 +1072,18 @@ def test_compare_force_onto_a_nearly_full_disk_keeps_the_old_run(
         # 128 KiB: the old run (~60 KB in 4 KiB pages, four methods) fits
         disk = request.getfixturevalue("full_disk")
         folder = copy_old_run(old_compare, disk, cache=False)
+        theirs = users_files(folder)
         fill(disk, leave=12 * 1024)
         preexec = None
     else:
         folder = copy_old_run(old_compare, tmp_path)
+        theirs = users_files(folder)
 
         def preexec():
             import resource
 
             resource.setrlimit(resource.RLIMIT_FSIZE, (12 * 1024, 12 * 1024))
 
-    theirs = users_files(folder)
     before = snapshot(folder)
     argv = command([*COMPARE, "--set", "r=0.3", "--force", "--out", folder])
     e = env(tmp_path)
@@ -1469,3 +1479,84 @@ def test_bench_json_to_a_closed_or_full_stdout_fails_in_one_line(gl, stdout, tmp
         why = "standard output: No space left on device; the output was lost"
     assert res.returncode == 2, res.stderr
     one_error_line(res.stderr.replace("r = ", "notice: r = "), why)  # after the r = … line
+
+
+# --- issue 21, row 14: errors --rays is bounded, and a long trace says how long -----------------
+
+
+def test_errors_rays_past_the_bound_is_refused_before_any_work(tmp_path, capsys):
+    from app.analysis import MAX_RAYS
+
+    code, stdout, err = run(
+        ["errors", *TINY, "--rays", "99999999", "--out", tmp_path / "e"], capsys
+    )
+    assert code == 2
+    one_error_line(err, f"--rays 99999999: must be in [1, {MAX_RAYS}] rays per pixel")
+    assert "r = " not in stdout and not (tmp_path / "e").exists()
+
+
+def test_a_long_trace_without_a_bar_says_how_long_it_will_take(gl, tmp_path, capsys, monkeypatch):
+    """Off a terminal there is no bar: the first pass's rate gives one line with the time
+    left (here every trace counts as long)."""
+    from app.analysis import reference
+
+    monkeypatch.setattr(reference, "ESTIMATE_AFTER_S", -1.0)
+    monkeypatch.setenv("AOSTUDIO_CACHE", str(tmp_path / "cache"))
+    argv = ["errors", *TINY, "--algo", "alchemy", "--rays", "64", "--out", tmp_path / "e"]
+    code, _, err = run(argv, capsys)
+    assert code == 0, err
+    told = [ln for ln in err.splitlines() if "to go (" in ln]
+    assert told and all("of 64 rays/pixel done; Ctrl-C stops it)" in ln for ln in told), err
+    assert re.fullmatch(
+        r"(reference|screen truth) \w+ 32x18 64 rays.*: about \d+ s to go \(16 of 64 rays/pixel "
+        r"done; Ctrl-C stops it\)",
+        told[0],
+    ), told
+
+
+# --- issue 21, row 1 for the other results folders: errors and stability ------------------------
+
+OTHER_FOLDERS = {
+    # command line, its last file, a change that makes the new run differ
+    "errors": (["errors", *TINY, "--algo", "alchemy", "--rays", "2"], "errors.json", "k=2"),
+    "stability": (
+        ["stability", *TINY, "--large", "none", "--algos", "alchemy", "--only", "plane d16"],
+        "results.json",
+        "k=2",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(OTHER_FOLDERS))
+@pytest.mark.parametrize("at", ["last", fileio.MANIFEST])
+def test_a_signal_during_the_last_writes_of_errors_and_stability_keeps_the_old_run(
+    gl, tmp_path, name, at
+):
+    argv, last, change = OTHER_FOLDERS[name]
+    folder = tmp_path / name
+    res = sub([*argv, "--out", folder], tmp_path)
+    assert res.returncode in (0, 1), res.stderr
+    users_files(folder)
+    before = snapshot(folder)
+    proc = paused(
+        [*argv, "--set", change, "--force", "--out", folder], last if at == "last" else at, tmp_path
+    )
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.2)
+    code, err = go_on(proc)
+    assert code == 143 and err.endswith("aostudio: terminated\n"), err
+    assert snapshot(folder) == before and beside(folder) == []
+    res = sub([*argv, "--set", change, "--force", "--out", folder], tmp_path)  # and then whole
+    assert res.returncode in (0, 1), res.stderr
+    manifest = json.loads((folder / fileio.MANIFEST).read_text())
+    assert set(snapshot(folder)) == {*manifest["files"], fileio.MANIFEST, "notes.txt", "mine/a.txt"}
+
+
+def test_out_at_the_current_folder_is_refused(tmp_path, capsys, monkeypatch):
+    """The swap would leave the shell in a folder that no longer exists."""
+    (tmp_path / "cmp").mkdir()
+    monkeypatch.chdir(tmp_path / "cmp")
+    code, _, err = run([*COMPARE, "--out", ".", "--force"], capsys)
+    assert code == 2
+    one_error_line(err, "--out .: is the current folder (or holds it)")
+    assert beside(tmp_path / "cmp") == [] and list((tmp_path / "cmp").iterdir()) == []
