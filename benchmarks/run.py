@@ -1,14 +1,16 @@
-"""Alchemy AO vs Volumetric Obscurance vs HBAO at matched sample budgets and at matched error.
+"""Every registry method (Alchemy AO, VO, HBAO, GTAO) at matched sample budgets and matched error.
 
     PYTHONPATH=. python3 benchmarks/run.py [--sizes 1280x720,640x360] [--rays 64] [--repeat 3]
         [--scenes gear,SampleBuilding,SDMacrossCityDiorama] [--out benchmarks/RESULTS.md]
 
 For each scene (the default gear stage and two sample scenes) and each size, in one run:
 
-- every method on a ladder of sample budgets N = 4, 8, 16, 24 per pixel: Alchemy s = N (the
-  shipped 3 LOD bands; fewer where r′ is small), VO N line samples, HBAO 4 directions × N/4
-  steps (8 × 3 for 24), each with the shared filter at R = 6 (13 px, shipped) and R = 2
-  (5 px); everything else at the scene defaults (r = 3 % of the diagonal, σ = 0.25·r);
+- every method on a ladder of sample budgets N = 4, 8, 16, 24 per pixel (each registry
+  entry's ``at_budget``): Alchemy s = N (the shipped 3 LOD bands; fewer where r′ is small),
+  VO N line samples, HBAO 4 directions × N/4 steps (8 × 3 for 24), GTAO slices × 2 sides ×
+  steps (1 × 2, 2 × 2, 4 × 2, 4 × 3), each with the shared filter at R = 6 (13 px, shipped)
+  and R = 2 (5 px); everything else at the scene defaults (r = 3 % of the diagonal,
+  σ = 0.25·r);
 - every point of a scene and size timed round-robin with app.analysis.bench.time_profiles (1
   warm-up round, then ``--repeat`` rounds of one frame of each point, so drift on a shared
   machine lands on all points alike; the median per pass, and the min-max over the rounds)
@@ -17,10 +19,12 @@ For each scene (the default gear stage and two sample scenes) and each size, in 
   disk): RMSE as shipped and after one gain fitted on the same view (calibrated);
 - **matched budget**: the AO pass and AO + filter times at equal N (R = 6), as ratios to
   Alchemy;
-- **matched error**: E = the largest of the three methods' best calibrated RMSE over N × R (the
-  finest error all three reach); the AO + filter time each method needs to reach E,
-  interpolated linearly along its own Pareto front (time vs calibrated RMSE), as ratios; once
-  against each method's own falloff and once against one common truth, binary AO within r.
+- **matched error**: E = the largest of the methods' best calibrated RMSE over N × R (the
+  finest error all reach); the AO + filter time each method needs to reach E, interpolated
+  linearly along its own Pareto front (time vs calibrated RMSE), as ratios; once against each
+  method's own falloff and once against one common truth, binary AO within r;
+- **the same millisecond**: at each method's cheapest setting (its fastest point), every
+  method's calibrated RMSE at that AO + filter time, interpolated along its own front.
 
 Writes the tables to ``--out`` (Markdown, with date, machine and renderer), a Pareto plot per
 scene and size to ``--plots`` (default out/benchmarks/), and prints the tables. The whole run
@@ -90,6 +94,33 @@ def time_at_error(points, e: float, key: str = "cal_rmse") -> float:
         if e1 <= e <= e0:
             return t0 + (t1 - t0) * (e0 - e) / (e0 - e1) if e0 > e1 else t1
     return front[-1][0]
+
+
+def error_at_time(points, t: float, key: str = "cal_rmse") -> float:
+    """The error at time ``t`` interpolated along the points' own front (time, error): NaN
+    when ``t`` is under the front's cheapest time (the method cannot run that fast), the front's
+    best error beyond its dearest point."""
+    xy = [(p["time_ms"], p[key]) for p in points]
+    front = [xy[i] for i in sweep.pareto_front(xy)]
+    if not front or t < front[0][0]:
+        return math.nan
+    for (t0, e0), (t1, e1) in zip(front, front[1:], strict=False):
+        if t0 <= t <= t1:
+            return e0 + (e1 - e0) * (t - t0) / (t1 - t0) if t1 > t0 else min(e0, e1)
+    return front[-1][1]
+
+
+def same_millisecond(rows, key: str) -> dict[str, dict]:
+    """At each method's cheapest setting (its fastest point, ms): that time and every method's
+    error at that time along its own front ("what does the same millisecond buy")."""
+    out = {}
+    for a in ALGOS:
+        mine = [r for r in rows if r["algo"] == a]
+        cheapest = min(mine, key=lambda r: r["time_ms"])
+        t = cheapest["time_ms"]
+        errs = {b: error_at_time([r for r in rows if r["algo"] == b], t, key) for b in ALGOS}
+        out[a] = {"time_ms": t, "settings": cheapest["settings"], "errors": errs}
+    return out
 
 
 def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
@@ -261,6 +292,26 @@ def tables(scene_name: str, size, case) -> list[str]:
             + [f"{t[a] / t[first]:.2f}" for a in others]
         )
         out.append("| " + " | ".join(cells) + " |")
+    out += [
+        "",
+        "What the same millisecond buys: at each method's cheapest setting (its fastest point "
+        "over N × R, AO + filter ms), every method's calibrated RMSE at that time, "
+        "interpolated along its own front (— = it cannot run that fast):",
+        "",
+    ]
+    cols = ["truth", "at the cheapest of", "ms"] + [f"{short[a]} RMSE" for a in ALGOS]
+    cols += ["best at that time"]
+    out.append("| " + " | ".join(cols) + " |")
+    out.append("|" + "---|" * len(cols))
+    for key, label in (("cal_rmse", "own falloff"), ("cal_rmse_ao", "binary AO (common)")):
+        for a, at in same_millisecond(rows, key).items():
+            errs = at["errors"]
+            ranked = [b for b in ALGOS if not math.isnan(errs[b])]
+            best = min(ranked, key=lambda b: errs[b]) if ranked else "—"
+            cells = [label, short[a], f"{at['time_ms']:.1f}"]
+            cells += ["—" if math.isnan(errs[b]) else f"{errs[b]:.4f}" for b in ALGOS]
+            cells.append(short.get(best, best))
+            out.append("| " + " | ".join(cells) + " |")
     shipped = " / ".join(f"{min(r['rmse'] for r in rows if r['algo'] == a):.4f}" for a in ALGOS)
     out += [
         "",
@@ -326,7 +377,7 @@ def main(argv=None) -> int:
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     preamble = (
-        "# Benchmarks: Alchemy AO vs Volumetric Obscurance vs HBAO\n\n"
+        "# Benchmarks: " + " vs ".join(REGISTRY[a].title for a in ALGOS) + "\n\n"
         "Written by `benchmarks/run.py` (its docstring says what is measured). Times are AO "
         "cost per frame on this machine; on llvmpipe (a CPU rasteriser) they rank the methods "
         "but are not GPU times.\n\n"

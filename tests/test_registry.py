@@ -202,3 +202,24 @@ def test_stability_tables_follow_the_registry():
     assert set(checks.TILT_BOUND) == set(ALGOS) == set(cases.HALF_RES_SIZE)
     for name in ALGOS:
         assert checks.TILT_BOUND[name] == REGISTRY[name].tilt_bound
+
+
+def test_same_millisecond_interpolates_along_each_front():
+    """benchmarks/run.py's "what the same millisecond buys": error at a time along a front."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_run", ROOT / "benchmarks" / "run.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    pts = [
+        {"time_ms": 1.0, "cal_rmse": 0.10},
+        {"time_ms": 3.0, "cal_rmse": 0.06},
+        {"time_ms": 2.0, "cal_rmse": 0.20},  # dominated: off the front
+    ]
+    assert math.isnan(mod.error_at_time(pts, 0.5))
+    assert mod.error_at_time(pts, 2.0) == pytest.approx(0.08)
+    assert mod.error_at_time(pts, 9.0) == pytest.approx(0.06)
+    rows = [{**p, "algo": a, "settings": {}} for a in ALGOS for p in pts]
+    got = mod.same_millisecond(rows, "cal_rmse")
+    assert set(got) == set(ALGOS)
+    assert all(g["time_ms"] == 1.0 and g["errors"][a] == 0.10 for a, g in got.items())
