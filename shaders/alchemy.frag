@@ -47,11 +47,11 @@ uniform sampler2D t_z;            // z_C, z_i: camera-space z (R32F), m; < 0 geo
 uniform sampler2D t_normal;       // n̂: camera-space unit normal, octahedral (lib/normal.glsl)
 uniform ivec2 u_size_px;          // W×H, target size incl. guard band, px, ≥ 1
 uniform vec4 u_ray;               // pixel ray of position_from_z (lib/depth.glsl), finite
-uniform float u_sigma;            // σ, strength, m (σ = π·u), [0, 10⁶]
+uniform float u_sigma;            // σ, strength, m (σ = π·u), [0, 2.5e8]
 uniform float u_k;                // k, contrast exponent, [0.01, 100]
 uniform float u_beta;             // β, bias as a fraction of the depth d, × d, [0, 1]
-uniform float u_epsilon;          // ε, divide-by-zero guard, m², [0, 10¹²]
-uniform float u_r;                // r, world-space radius, m, (0, 10⁶]
+uniform float u_epsilon;          // ε, divide-by-zero guard, m², [0, 1e14]
+uniform float u_r;                // r, world-space radius, m, (0, 1e9]
 uniform float u_proj_scale;       // proj_scale, px per m at unit distance: H/(2 tan(fovy/2)), > 0
 uniform float u_r_min_px;         // r′_min: below it no samples (LOD), px, ≥ 0
 uniform float u_r_full_px;        // r′_full: all B bands from here (LOD), px, ≥ 1

@@ -32,7 +32,7 @@ uniform ivec2 u_size_px;          // W×H, target size incl. guard band, px, ≥
 uniform vec4 u_proj_info;         // proj_info: projection terms (lib/depth.glsl), finite
 uniform vec4 u_ray;               // pixel ray of position_from_z (lib/depth.glsl), finite
 uniform float u_proj_scale;       // proj_scale, px per m at unit distance: H/(2 tan(fovy/2)), > 0
-uniform float u_R;                // R, radius of influence, m, [10⁻⁶, 10⁶]
+uniform float u_R;                // R, radius of influence, m, [1e-12, 1e9]
 uniform float u_inv_R2;           // 1/R², 1/m², > 0
 uniform float u_angle_bias_rad;   // θ_b, angle bias, rad, [0, 80°]
 uniform float u_attenuation;      // a, falloff W(r) = 1 − a·r²/R², [0, 1]

@@ -35,7 +35,7 @@ uniform sampler2D t_normal;       // n̂: camera-space unit normal, octahedral (
 uniform ivec2 u_size_px;          // W×H, target size incl. guard band, px, ≥ 1
 uniform vec4 u_proj_info;         // proj_info: projection terms (lib/depth.glsl), finite
 uniform vec4 u_ray;               // pixel ray of position_from_z (lib/depth.glsl), finite
-uniform float u_R;                // R, sphere radius, m, (0, 10⁶]
+uniform float u_R;                // R, sphere radius, m, (0, 1e9]
 uniform float u_lambda;           // λ, normal offset of the sphere's centre, × R, [0, 0.5]
 uniform float u_contrast;         // c, strength: A = 1 − c·(VO − VO_p)/(1 − VO_p), [0, 10]
 uniform bool u_pairs;             // pairs: an invalid sample's pair counts as plane, on/off

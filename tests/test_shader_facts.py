@@ -248,3 +248,95 @@ def test_bilateral_defines_carry_the_weights_of_their_radius(radius, ctx):
     src = shader_source.load("bilateral.frag", defs)  # every name accepted
     assert f"#define FILTER_GAUSS {defs['FILTER_GAUSS']}" in src.text
     ProgramCache(ctx).get("fullscreen.vert", "bilateral.frag", defs)  # and it compiles
+
+
+# --- a uniform's stated range is its parameter's range ---------------------------------------
+_SUPERSCRIPT = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
+
+
+def _number(text: str) -> float:
+    """'10⁶' → 1e6, '10⁻¹²' → 1e-12, '80°' → 80, '1e-12' → 1e-12."""
+    t = text.strip().rstrip("°").strip()
+    m = re.fullmatch(r"10([⁰¹²³⁴⁵⁶⁷⁸⁹⁻]+)", t)
+    return 10.0 ** int(m.group(1).translate(_SUPERSCRIPT)) if m else float(t)
+
+
+def _stated_range(shader: str, uniform: str):
+    """(lo, hi, lo_open) of the last [a, b] or (a, b] in the uniform's trailing comment."""
+    for line in text(shader).splitlines():
+        m = re.match(rf"\s*uniform\s+\w+\s+{uniform};\s*//(.*)", line)
+        if m:
+            found = re.findall(r"([\[(])\s*([^,\[\]()]+?)\s*,\s*([^,\[\]()]+?)\s*\]", m.group(1))
+            if not found:
+                return None
+            left, lo, hi = found[-1]
+            return _number(lo), _number(hi), left == "("
+    raise AssertionError(f"{shader}: no uniform {uniform}")
+
+
+def _uniform_of(algo, param):
+    """The uniform of ``algo``'s pass that carries ``param`` as is (or in radians for °): the
+    one that equals the parameter at two different values of it."""
+    import math
+
+    from app.algorithms import REGISTRY
+    from app.params import Params
+
+    p_obj = REGISTRY[algo].pass_class(None, None)
+    p_obj.size = (64, 32)
+    values = (param.hi, (param.lo + param.hi) / 2.0)
+    runs = [
+        p_obj.uniforms(Params().replace(**{param.name: v}), 100.0, (1.0, 1.0, -1.0, -1.0), 1.0)
+        for v in values
+    ]
+    for name, v0 in runs[0].items():
+        if not isinstance(v0, float):
+            continue
+        got = [r[name] for r in runs]
+        for scale in (1.0, math.radians(1.0) if param.unit == "°" else None):
+            if scale and all(
+                math.isclose(g, scale * v, rel_tol=1e-12) for g, v in zip(got, values, strict=True)
+            ):
+                return name, scale != 1.0
+    return None, False
+
+
+def _uniform_params():
+    from app.algorithms import REGISTRY
+
+    out = []
+    for a in REGISTRY.values():
+        for p in a.params:
+            # ("px at 720p" entries reach the shader scaled to the frame's height.)
+            if (
+                p.kind == "uniform"
+                and p.type is float
+                and p.hi is not None
+                and "720p" not in p.unit
+            ):
+                out.append((a.name, p))
+    return out
+
+
+@pytest.mark.parametrize("algo,param", _uniform_params(), ids=lambda x: getattr(x, "name", x))
+def test_uniform_comments_state_the_tables_range(algo, param):
+    """The uniform comments of alchemy.frag, vo.frag, hbao.frag and gtao.frag state each
+    parameter's range as app/params.py has it (issue: r ≤ 1e6, ε ≤ 1e12, R ≥ 1e-6 drifted)."""
+    from app.algorithms import REGISTRY
+
+    uniform, _ = _uniform_of(algo, param)
+    if uniform is None:
+        pytest.skip(f"{param.name} reaches the shader transformed (no uniform carries it as is)")
+    shader = REGISTRY[algo].pass_class.fragment
+    stated = _stated_range(shader, uniform)
+    assert stated is not None, f"{shader}: {uniform} states no range"
+    lo, hi, lo_open = stated
+    assert (lo, hi, lo_open) == (param.lo, param.hi, param.lo_open), (
+        f"{shader}: {uniform} says {'(' if lo_open else '['}{lo:g}, {hi:g}], the table "
+        f"{param.range_text()}"
+    )
+
+
+def test_the_range_reader_reads_what_the_comments_write():
+    assert _number("10⁶") == 1e6 and _number("10⁻¹²") == 1e-12 and _number("80°") == 80.0
+    assert _number("1e-12") == 1e-12
