@@ -202,6 +202,11 @@ REGISTRY: Mapping[str, Algorithm] = MappingProxyType(
                 at_budget=_gtao_budget,
                 max_radius_px="gtao_max_radius_px",
                 lattice={"gtao_slices": (1, 2, 3, 4, 6, 9), "gtao_steps": (1, 2, 3, 4, 6)},
+                # Crease spread over 10°..70°: 0.026 (160×90, gear stage and JapaneseTemple):
+                # the generic tilt bound 0.1 holds. Half resolution at 640×360 shifts mean A
+                # by 0.003 (gear stage), 0.001 (JapaneseTemple), 0.005 (SciFiHelmet); at
+                # 320×180 JapaneseTemple moves past 0.02, as HBAO does: its steps are whole
+                # pixels of the half-size target.
                 half_res_size=(640, 360),
             ),
         )
