@@ -276,3 +276,56 @@ def test_tolerance_overrides_apply_in_order(tmp_path):
     assert m.tolerance_for("gear_stage/default/default/hbao/64x36/filtered").rmse == 0.01
     t = m.tolerance_for("gear_stage/default/default/hbao/64x36/raw")
     assert (t.rmse, t.max_abs) == (0.02, 0.2)  # the later entry wins
+
+
+def test_stability_over_a_library_on_two_workers_matches_one_scene_at_a_time(tmp_path, cache):
+    """`stability --scenes GLOB` runs each scene as a task on the executor: the per-scene
+    results are those of `stability SCENE` in process."""
+    pytest.importorskip("distributed")
+    only = ["--only", "scene d24", "--only", "β = 1", "--size", "48x27", "--large", "none"]
+    glob_ = str(ASSET_DIR / "scenes" / "S[ac]*" / "*.gltf")  # SampleBuilding, SciFiHelmet
+    lib = tmp_path / "lib"
+    rc = main(["stability", "--scenes", glob_, *only, "--out", str(lib), "--workers", "2"])
+    assert rc == 0
+    index = (lib / "index.md").read_text(encoding="utf-8")
+    for name in ("SampleBuilding", "SciFiHelmet"):
+        assert f"[{name}]({name}/report.md)" in index
+        one = tmp_path / name
+        scene = next((ASSET_DIR / "scenes" / name).glob("*.gltf"))
+        assert main(["stability", str(scene), *only, "--out", str(one)]) == 0
+        a = json.loads((lib / name / "results.json").read_text(encoding="utf-8"))
+        b = json.loads((one / "results.json").read_text(encoding="utf-8"))
+        assert [(r["case"], r["algo"], r["verdict"]) for r in a] == [
+            (r["case"], r["algo"], r["verdict"]) for r in b
+        ]
+        assert len(a) >= 2  # one case per method it applies to (app/algorithms.py)
+        for r, s in zip(a, b, strict=True):
+            assert r["a_mean"] == pytest.approx(s["a_mean"], abs=1e-6)
+            assert r["a_min"] == pytest.approx(s["a_min"], abs=1e-6)
+
+
+def test_a_json_manifest_makes_the_same_cases(tmp_path):
+    import tomllib
+
+    from app.batch.manifest import load
+
+    toml_path = write_manifest(tmp_path)
+    doc = tomllib.loads(toml_path.read_text(encoding="utf-8"))
+    json_path = tmp_path / "library.json"
+    json_path.write_text(json.dumps(doc), encoding="utf-8")
+    a, b = load(toml_path), load(json_path)
+    assert a.case_ids == b.case_ids and len(a.case_ids) == 12
+    assert a.tolerance == b.tolerance
+
+
+def test_a_damaged_baseline_is_exit_2(library, tmp_path, capsys, cache):
+    _, manifest, base = library
+    copy = tmp_path / "baseline"
+    shutil.copytree(base, copy)
+    (copy / "baseline.json").write_text("{not json", encoding="utf-8")
+    rc = main(
+        ["regress", "check", str(manifest), "--baseline", str(copy)]
+        + ["--out", str(tmp_path / "r"), "--workers", "1"]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "baseline.json" in err[0] and "record" in err[0]
