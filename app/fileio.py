@@ -12,10 +12,15 @@ inputs read with a cap.
   target (``.NAME.<pid>.*.tmp`` of a process that is gone, or any older than this process)
   are removed by the next write to the same path. A failure is an :class:`OutputError` that
   says the previous file is unchanged.
-- :class:`ResultsFolder`: a command that fills a folder (compare, sweep, stability) refuses a
-  folder holding earlier results unless ``force``, and when it replaces them removes the files
-  of the previous run that this run did not write again, listed in the manifest
-  ``.aostudio-results.json`` it leaves there; it never removes a file the tool did not write.
+- :func:`together`: several files replaced as a set (tune's three), or none of them.
+- :class:`ResultsFolder`: a command that fills a folder (compare, sweep, stability, errors,
+  motion, regress) refuses a folder holding earlier results unless ``force``, builds the new
+  run beside it and swaps it in whole (the old run or the new one, file for file, never a
+  mix), carrying over the files its manifest ``.aostudio-results.json`` does not list; it
+  never removes a file the tool did not write. A lock (:func:`exclusive` for single files)
+  makes a second run into the same place refuse.
+- :func:`read_limited`: a regular input file, read in chunks up to a cap (presets, scenes).
+- The probe names a read-only file system, or one that holds no files (/proc), as such.
 """
 
 from __future__ import annotations
