@@ -762,10 +762,12 @@ def _motion_figures(m) -> None:
         imgui.end_table()
     rep = m.summary["reprojection"]
     if rep["points"]:
+        imgui.push_text_wrap_pos(0)
         imgui.text_disabled(
             f"co-visible {100 * rep['covisible_fraction']:.0f} % of {rep['points']} pixel "
             f"pairs ({rep['off_screen']} off screen, {rep['disoccluded']} disoccluded)"
         )
+        imgui.pop_text_wrap_pos()
 
 
 def _messages(app) -> None:
