@@ -25,6 +25,7 @@ from app.params import (
     layered,
     notices,
     parse_assignments,
+    scene_defaults,
 )
 
 Say = Callable[[str], None]
@@ -73,8 +74,8 @@ def resolve_params(
     try:
         params = layered(scene.diagonal, *layers)
     except ParamError as exc:
-        if "r" in given:
-            raise
+        if "r" in given or _default_r_fits(scene):
+            raise  # the real reason (max_bands > s, a value out of its range), not the scale
         raise UsageError(scale_hint(scene, exc)) from None
     source = (
         "from --set/--preset"
@@ -114,6 +115,15 @@ def geometry_reach(scene, camera: Camera) -> float | None:
     return min(reach, camera.far) if camera.far and math.isfinite(camera.far) else reach
 
 
+def _default_r_fits(scene) -> bool:
+    """Whether the scene's own r (and what follows it) fits the table."""
+    try:
+        Params(scene_defaults(scene.diagonal))
+    except ParamError:
+        return False
+    return True
+
+
 def scale_hint(scene, exc: Exception | None = None) -> str:
     """Why a scene's default r does not fit the table, and the ``--set r=`` that does."""
     spec = BY_NAME["r"]
@@ -127,6 +137,9 @@ def scale_hint(scene, exc: Exception | None = None) -> str:
         f"{spec.range_text()}{detail}; pass --set r=VALUE with a value in that range (e.g. "
         f"--set r={fit:.3g}), or rescale the scene"
     )
+
+
+MAX_EYE_DISTANCE = 1e4  # scene diagonals from the scene's centre
 
 
 def resolve_camera(
@@ -146,7 +159,17 @@ def resolve_camera(
         except LookupError as e:
             raise UsageError(e.args[0]) from None
     elif look_from is not None:
-        target = look_at or tuple((scene.bounds[0] + scene.bounds[1]) / 2)
+        centre = (np.asarray(scene.bounds[0]) + np.asarray(scene.bounds[1])) / 2
+        far = float(np.linalg.norm(np.asarray(look_from, np.float64) - centre))
+        most = MAX_EYE_DISTANCE * scene.diagonal
+        if not far <= most:
+            raise UsageError(
+                f"--look-from {','.join(f'{x:g}' for x in look_from)}: {far:.3g} m from the "
+                f"scene, beyond what its scale allows (at most {most:.4g} m, "
+                f"{MAX_EYE_DISTANCE:g} × its {scene.diagonal:.4g} m diagonal: float32 depth "
+                "has no precision left there)"
+            )
+        target = look_at or tuple(centre)
         cam = clip_planes_for(Camera(look_from, target, fov_y=fov or 45.0), scene.bounds)
     else:
         if look_at is not None:
