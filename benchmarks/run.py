@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import math
 import os
 import platform
@@ -123,6 +124,32 @@ def same_millisecond(rows, key: str) -> dict[str, dict]:
     return out
 
 
+def pareto_png(rows, key: str, png: Path, title: str) -> Path:
+    """time vs calibrated RMSE (``key``: against the own falloff or binary AO) of every row,
+    with each method's front and the front of all (app.analysis.plot.plot_pareto)."""
+    pts = []
+    for r in rows:
+        nan = math.nan
+        m = metrics.Metrics(r["rmse"], nan, nan, r["signed"], nan, nan, r["ssim"], nan, 0)
+        c = metrics.Metrics(r[key], nan, nan, 0.0, nan, nan, nan, nan, 0)
+        pts.append(
+            sweep.Point(
+                r["algo"],
+                {"N": r["n"], "R": r["R"]},
+                r["time_ms"],
+                r["time_min_ms"],
+                r["time_max_ms"],
+                r["gbuffer_ms"],
+                {},
+                m,
+                c,
+                r["gain"],
+            )
+        )
+    sweep.mark_fronts(pts, "calibrated_rmse")
+    return plot.plot_pareto(pts, png, metric="calibrated_rmse", title=title)
+
+
 def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
     base = Params(scene_defaults(scene.diagonal))
     camera = scene.default_camera(size[0] / size[1])
@@ -188,46 +215,20 @@ def run_case(ctx, scene, size, rays, repeat, plots: Path, log) -> dict:
                 f"{total:7.1f} ms ({lo:.1f}-{hi:.1f})  RMSE {r['rmse']:.4f}  "
                 f"cal {r['cal_rmse']:.4f}"
             )
-        # A Pareto plot of this case (calibrated RMSE), from the same points.
-        pts = []
-        for r in rows:
-            m = metrics.Metrics(
-                r["rmse"],
-                math.nan,
-                math.nan,
-                r["signed"],
-                math.nan,
-                math.nan,
-                r["ssim"],
-                math.nan,
-                0,
-            )
-            c = metrics.Metrics(
-                r["cal_rmse"], math.nan, math.nan, 0.0, math.nan, math.nan, math.nan, math.nan, 0
-            )
-            pts.append(
-                sweep.Point(
-                    r["algo"],
-                    {"N": r["n"], "R": r["R"]},
-                    r["time_ms"],
-                    r["time_min_ms"],
-                    r["time_max_ms"],
-                    r["gbuffer_ms"],
-                    {},
-                    m,
-                    c,
-                    r["gain"],
-                )
-            )
-        sweep.mark_fronts(pts, "calibrated_rmse")
+        # Pareto plots of this case from the same points: against each method's own falloff,
+        # and against binary AO, the truth common to all (read a vertical line there as what
+        # the same millisecond buys every method); the rows themselves as JSON beside them.
         plots.mkdir(parents=True, exist_ok=True)
-        png = plots / f"pareto_{scene.name}_{size[0]}x{size[1]}.png"
-        plot.plot_pareto(
-            pts,
-            png,
-            metric="calibrated_rmse",
-            title=f"{scene.name} · {size[0]}×{size[1]} · N = 4, 8, 16, 24 · filter R = 2, 6",
+        tag = f"{scene.name}_{size[0]}x{size[1]}"
+        what = f"{scene.name} · {size[0]}×{size[1]} · N = 4, 8, 16, 24 · filter R = 2, 6"
+        png = pareto_png(rows, "cal_rmse", plots / f"pareto_{tag}.png", what)
+        pareto_png(
+            rows,
+            "cal_rmse_ao",
+            plots / f"pareto_ao_{tag}.png",
+            what + " · vs binary AO (common truth)",
         )
+        (plots / f"rows_{tag}.json").write_text(json.dumps(rows, indent=1), encoding="utf-8")
         return {"rows": rows, "renderer": renderer_name(ctx), "png": png}
     finally:
         pipe.release()
