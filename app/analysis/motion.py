@@ -334,7 +334,8 @@ class MotionRun:
             vd = _spread_of(track.anchor.std(min_seen)) if track.anchor is not None else {}
             out = {
                 "flicker": track.flicker.as_dict(),
-                "flicker_per_pair": track.per_pair,
+                # null, not NaN, for a pair with no co-visible point (JSON has no NaN).
+                "flicker_per_pair": [v if math.isfinite(v) else None for v in track.per_pair],
                 "view_dependence": {**vd, "signed_error_per_frame": track.signed},
                 "worst_pair": None if track.worst is None else [track.worst[1] - 1, track.worst[1]],
             }
@@ -420,6 +421,11 @@ def run_motion(
 
 
 # -- pictures -----------------------------------------------------------------------------------
+def _gaps(values: list) -> list[float]:
+    """motion.json's nulls (a pair with no co-visible point) as gaps in a curve."""
+    return [math.nan if v is None else v for v in values]
+
+
 def picture(run: MotionRun, doc: dict, title: str) -> np.ndarray:
     """motion.png: per-frame RMSE and per-pair flicker curves per method (the truth's flicker
     dashed), and per method the |ΔA| heat map of its worst pair, with a key."""
@@ -430,7 +436,7 @@ def picture(run: MotionRun, doc: dict, title: str) -> np.ndarray:
         for a, m in methods.items()
     ]
     series_flicker = [
-        (REGISTRY[a].title, REGISTRY[a].colour, m["flicker_per_pair"], False)
+        (REGISTRY[a].title, REGISTRY[a].colour, _gaps(m["flicker_per_pair"]), False)
         for a, m in methods.items()
     ]
     if truth:
@@ -438,7 +444,7 @@ def picture(run: MotionRun, doc: dict, title: str) -> np.ndarray:
             # In the colour of the (first) method scored against it, dashed.
             colour = next(REGISTRY[a].colour for a in methods if REGISTRY[a].truth == f)
             series_flicker.append(
-                (f"world truth ({f} falloff)", colour, t["flicker_per_pair"], True)
+                (f"world truth ({f} falloff)", colour, _gaps(t["flicker_per_pair"]), True)
             )
     plots = []
     if any(m["rmse_per_frame"] for m in methods.values()):
