@@ -78,6 +78,11 @@ def perspective(
     return m
 
 
+# How far from a scene's centre an eye (or a target) may be, in scene diagonals: past it the
+# float32 depth of the scene has no precision left.
+MAX_EYE_DISTANCE = 1e4
+
+
 def proj_scale(fov_y_deg: float, height_px: int) -> float:
     """Pixels per metre at unit distance: H_px / (2·tan(fovy/2)) (docs/algorithms.md §0)."""
     return height_px / (2.0 * math.tan(math.radians(fov_y_deg) / 2.0))

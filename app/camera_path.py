@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.camera import Camera, clip_planes_for
+from app.camera import MAX_EYE_DISTANCE, Camera, clip_planes_for
 
 KINDS = ("orbit", "dolly", "pan", "static")
 ORBIT_DEG = 30.0
@@ -207,6 +207,21 @@ def cameras(spec: PathSpec, start: Camera, frames: int, bounds=None) -> list[Cam
         cams = [at(spec, start, i / (frames - 1) if frames > 1 else 0.0) for i in range(frames)]
     if bounds is None or spec.kind == "static":
         return cams
+    lo, hi = np.asarray(bounds, np.float64)
+    most = MAX_EYE_DISTANCE * float(np.linalg.norm(hi - lo))
+    for i, c in enumerate(cams):
+        for key, v in (("look_from", c.position), ("look_at", c.target)):
+            far = math.dist(tuple(map(float, v)), tuple((lo + hi) / 2))  # inf, not a warning
+            if not far <= most:  # before any maths on it overflows
+                where = (
+                    f"--path {spec.file}: cameras[{i}].{key}"
+                    if spec.file
+                    else f"--path {spec.text}"
+                )
+                raise PathError(
+                    f"{where}: {far:.3g} m from the scene, beyond what its scale allows (at "
+                    f"most {most:.4g} m, {MAX_EYE_DISTANCE:g} scene diagonals)"
+                )
     fitted = [clip_planes_for(c, bounds) for c in cams]
     near = min(min(c.near for c in fitted), start.near)
     far = max(max(c.far for c in fitted), start.far)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from app import DEFAULT_SCENE
-from app.camera import Camera, clip_planes_for
+from app.camera import MAX_EYE_DISTANCE, Camera, clip_planes_for
 from app.params import (
     BY_NAME,
     R_FRACTION,
@@ -137,9 +137,6 @@ def scale_hint(scene, exc: Exception | None = None) -> str:
         f"{spec.range_text()}{detail}; pass --set r=VALUE with a value in that range (e.g. "
         f"--set r={fit:.3g}), or rescale the scene"
     )
-
-
-MAX_EYE_DISTANCE = 1e4  # scene diagonals from the scene's centre
 
 
 def resolve_camera(

@@ -1592,3 +1592,27 @@ def test_a_second_tune_into_the_same_out_refuses_before_its_search(gl, tmp_path)
         "tuned.report.json",
         "tuned.shipped-tone.json",
     ]  # and no lock left
+
+
+def test_motion_at_one_pixel_writes_null_not_nan_for_a_pair_with_nothing_covisible(tmp_path):
+    """A pair with no co-visible point has no flicker: JSON null, not a NaN that json refuses
+    (which ended the run with 'Out of range float values are not JSON compliant')."""
+    r = sub(["motion", "--size", "1x1", "--frames", "2", "--rays", "0", "--out", tmp_path / "m"])
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "m" / "motion.json").read_text())
+    for m in doc["methods"].values():
+        assert m["flicker_per_pair"] == [None]
+    assert (tmp_path / "m" / "motion.png").stat().st_size > 0
+
+
+def test_motion_path_file_with_a_camera_beyond_the_scale_is_one_line(tmp_path, capsys):
+    f = tmp_path / "far.json"
+    f.write_text(json.dumps({"cameras": [{"look_from": [1e308, 2, 3], "look_at": [0, 0, 0]}]}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy overflow warning on the way
+        code, _, err = run(["motion", *TINY, "--path", f, "--out", tmp_path / "m"], capsys)
+    assert code == 2
+    one_error_line(err, f"--path {f}: cameras[0].look_from", "beyond what its scale allows")
+    code, _, err = run(["motion", *TINY, "--path", "dolly:-1e30", "--out", tmp_path / "m"], capsys)
+    assert code == 2
+    one_error_line(err, "--path dolly:-1e30:", "beyond what its scale allows")
