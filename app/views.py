@@ -58,10 +58,25 @@ def caption(img: np.ndarray, text: str, sub: str = "") -> np.ndarray:
     out = Image.new("RGB", (w, h + bar), (24, 24, 28))
     out.paste(Image.fromarray(img), (0, bar))
     d = ImageDraw.Draw(out)
-    d.text((6, 4), text, fill=(240, 240, 240), font=_font(size))
+    text, font = _fitted(d, text, size, w - 12)
+    d.text((6, 4), text, fill=(240, 240, 240), font=font)
     if sub:
-        d.text((6, 4 + size + 2), sub, fill=(170, 170, 180), font=_font(int(size * 0.75)))
+        sub, font = _fitted(d, sub, int(size * 0.75), w - 12)
+        d.text((6, 4 + size + 2), sub, fill=(170, 170, 180), font=font)
     return np.asarray(out)
+
+
+def _fitted(d, text: str, size: int, width: int, smallest: int = 9):
+    """(text, font) that fit ``width`` px: a smaller font first, then an ellipsis (a caption
+    cut off at the tile's edge reads as another word)."""
+    while size > smallest and d.textlength(text, font=_font(size)) > width:
+        size -= 1
+    font = _font(size)
+    if d.textlength(text, font=font) > width:
+        while text and d.textlength(text + "…", font=font) > width:
+            text = text[:-1]
+        text += "…"
+    return text, font
 
 
 def grid(images: Sequence[np.ndarray], cols: int = 2, pad: int = 4) -> np.ndarray:

@@ -262,7 +262,9 @@ def plot_curves(
     img = Image.new("RGB", size, (255, 255, 255))
     d = ImageDraw.Draw(img)
     f_small, f_label = _font(12), _font(14)
-    x0, x1, y0, y1 = 64, W - 16, 36, H - 44
+    # The legend sits right of the axes, where no curve can run under it.
+    lw = max([int(d.textlength(s, font=f_small)) for s, _, _, _ in series] + [0]) + 36
+    x0, x1, y0, y1 = 64, W - 16 - lw - 8, 36, H - 44
     n = max([len(v) for _, _, v, _ in series] + [1])
     vals = [float(v) for _, _, vs, _ in series for v in vs if math.isfinite(float(v))]
     yt = nice_ticks(0.0, max(vals + [1e-6]) * 1.08, 6)
@@ -322,8 +324,7 @@ def plot_curves(
         lab = Image.new("RGB", (tw, 16), (255, 255, 255))
         ImageDraw.Draw(lab).text((2, 1), ylabel, fill=text_c, font=f_small)
         img.paste(lab.rotate(90, expand=True), (4, int((y0 + y1) / 2 - tw / 2)))
-    lw = max([int(d.textlength(s, font=f_small)) for s, _, _, _ in series] + [0]) + 36
-    lx, ly = x1 - lw - 6, y0 + 6
+    lx, ly = x1 + 8, y0
     d.rectangle(
         [lx, ly, lx + lw, ly + 6 + 18 * len(series)], fill=(255, 255, 255), outline=(200, 200, 200)
     )
