@@ -523,7 +523,7 @@ def animation_frames(run: MotionRun, title: str) -> list[np.ndarray]:
             tiles.append(caption(_reduce(grey(fr.raw[a])), f"{REGISTRY[a].short}: raw A"))
         sheet = grid(tiles, cols=len(run.algos))
         # The frame first: a narrow sheet clips the caption's end.
-        out.append(caption(sheet, f"frame {fr.index + 1}/{run.total} · {title}"))
+        out.append(caption(sheet, f"frame {fr.index} (0–{run.total - 1}) · {title}"))
     return out
 
 
