@@ -1616,3 +1616,23 @@ def test_motion_path_file_with_a_camera_beyond_the_scale_is_one_line(tmp_path, c
     code, _, err = run(["motion", *TINY, "--path", "dolly:-1e30", "--out", tmp_path / "m"], capsys)
     assert code == 2
     one_error_line(err, "--path dolly:-1e30:", "beyond what its scale allows")
+
+
+@pytest.mark.parametrize(
+    "line, needle",
+    [
+        ('set = ["k=1000"]', "scenes[0].set[0]: k = 1000: must be a number in [0.01, 100]"),
+        ('set = ["nope=3"]', "scenes[0].set[0]:"),
+        ("cameras = [{look_from = [1e300, 2, 3]}]", "scenes[0].cameras[0].look_from:"),
+    ],
+)
+def test_regress_manifest_values_are_checked_before_any_render(tmp_path, capsys, line, needle):
+    """Once a FAIL per render and an empty baseline.json ('0 of 4 recorded')."""
+    m = tmp_path / "m.toml"
+    m.write_text(f'sizes = ["8x8"]\n{line}\n[[scenes]]\npath = "{DEFAULT_SCENE}"\n')
+    code, out, err = run(
+        ["regress", "record", m, "--out", tmp_path / "b", "--workers", "1"], capsys
+    )
+    assert code == 2
+    one_error_line(err, f"{m}: {needle}")
+    assert "FAIL" not in out and not (tmp_path / "b").exists()

@@ -38,11 +38,13 @@ from pathlib import Path
 
 from app import PRESET_DIR
 from app.algorithms import ALGOS
+from app.params import ParamError, parse_assignments
 
 FORMAT = "aostudio-regress"
 VERSION = 1
 VIEWS = ("raw", "filtered", "lit")
 SCENE_SUFFIXES = (".gltf", ".glb")
+FLOAT32_MAX = 3.4028234663852886e38
 MAX_SIDE = 4096  # px: a regression case is a thumbnail of a level, not a poster
 MAX_CASES = 100_000  # renders per manifest: a bound, so a stray glob cannot run for days
 TOP_KEYS = {"format", "version", "scenes", "tolerance", "sizes", "methods", "views", "presets"}
@@ -198,9 +200,14 @@ def _choices(value, where: Path, name: str, allowed) -> list[str]:
 
 def _vec3(value, where: Path, name: str) -> tuple[float, float, float]:
     ok = isinstance(value, list) and len(value) == 3
-    ok = ok and all(isinstance(x, int | float) and math.isfinite(x) for x in value)
+    ok = ok and all(
+        isinstance(x, int | float) and not isinstance(x, bool) and abs(x) <= FLOAT32_MAX
+        for x in value
+    )  # beyond float32 the shaders see infinity
     if not ok:
-        raise _fail(where, name, f"{value!r} is not a point", "write [X, Y, Z] in metres")
+        raise _fail(
+            where, name, f"{value!r} is not a point", "write [X, Y, Z] in metres, within float32"
+        )
     return tuple(float(x) for x in value)
 
 
@@ -270,6 +277,12 @@ def _sets(value, where: Path, name: str) -> list[str]:
     for i, item in enumerate(_list(value, where, name)):
         if not isinstance(item, str) or "=" not in item:
             raise _fail(where, f"{name}[{i}]", f"{item!r}", 'write "NAME=VALUE", e.g. "s=8"')
+        try:  # here, not in every render: one line before the work, not a failure per case
+            parse_assignments([item])
+        except ParamError as e:
+            raise _fail(
+                where, f"{name}[{i}]", str(e), "`aostudio params` lists the ranges"
+            ) from None
         out.append(item)
     return out
 
