@@ -1636,3 +1636,23 @@ def test_regress_manifest_values_are_checked_before_any_render(tmp_path, capsys,
     assert code == 2
     one_error_line(err, f"{m}: {needle}")
     assert "FAIL" not in out and not (tmp_path / "b").exists()
+
+
+def test_regress_shaders_missing_a_lib_file_is_named_by_the_users_folder(tmp_path, capsys):
+    """The failure named the worker's temporary copy (/tmp/aostudio-shaders-N/<hash>/…), a
+    folder the user never made."""
+    m = tmp_path / "m.toml"
+    m.write_text(
+        f'sizes = ["8x8"]\nmethods = ["gtao"]\nviews = ["raw"]\n[[scenes]]\npath = "{DEFAULT_SCENE}"\n'
+    )
+    base = ["--workers", "1"]
+    code, _, err = run(["regress", "record", m, "--out", tmp_path / "b", *base], capsys)
+    assert code == 0, err
+    shaders = tmp_path / "sh"
+    shutil.copytree(ROOT / "shaders", shaders)
+    (shaders / "lib" / "gtao_core.glsl").unlink()
+    argv = ["regress", "check", m, "--baseline", tmp_path / "b", "--out", tmp_path / "r"]
+    code, out, err = run([*argv, "--shaders", shaders, *base], capsys)
+    assert code == 1, err
+    assert f"{shaders}/lib/gtao_core.glsl" in out, out
+    assert "aostudio-shaders-" not in out + err

@@ -296,7 +296,9 @@ def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
             raise
         _keep(st, key, pipe)
     except (ShaderCompileError, ShaderSourceError) as exc:
-        out.error, out.error_kind = str(exc), "shader"
+        # Named by the user's folder, not the worker's temporary copy of it.
+        text = str(exc).replace(str(_shader_root(task.shaders)), task.shaders.origin)
+        out.error, out.error_kind = text, "shader"
     except Exception as exc:  # noqa: BLE001 (one broken case must not end a library's run)
         out.error, out.error_kind = f"{type(exc).__name__}: {exc}", stage
         if stage == "shader":
