@@ -1656,3 +1656,18 @@ def test_regress_shaders_missing_a_lib_file_is_named_by_the_users_folder(tmp_pat
     assert code == 1, err
     assert f"{shaders}/lib/gtao_core.glsl" in out, out
     assert "aostudio-shaders-" not in out + err
+
+
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--target-error", "0.2", "--max-flicker", "inf"], "--max-flicker inf"),
+        (["--budget-ms", "inf"], "--budget-ms inf"),
+        (["--target-error", "nan"], "--target-error nan"),
+    ],
+)
+def test_tune_limits_must_be_finite(tmp_path, capsys, flags, needle):
+    code, out, err = run(["tune", *TINY, *flags, "--out", tmp_path / "t.json"], capsys)
+    assert code == 2
+    one_error_line(err, needle, "must be a finite number > 0")
+    assert not (tmp_path / "t.json").exists()

@@ -20,6 +20,7 @@ all (app/fileio.py ``together``). Exit status 1 when neither answer meets the go
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -212,11 +213,11 @@ def run(args) -> int:
         if value < 1:
             raise UsageError(f"{flag} {value}: must be >= 1")
     limit = args.budget_ms if args.budget_ms is not None else args.target_error
-    if not limit > 0:
+    if not 0 < limit < math.inf:
         flag = "--budget-ms" if args.budget_ms is not None else "--target-error"
-        raise UsageError(f"{flag} {limit}: must be > 0")
-    if args.max_flicker is not None and not args.max_flicker > 0:
-        raise UsageError(f"--max-flicker {args.max_flicker}: must be > 0")
+        raise UsageError(f"{flag} {limit}: must be a finite number > 0")
+    if args.max_flicker is not None and not 0 < args.max_flicker < math.inf:
+        raise UsageError(f"--max-flicker {args.max_flicker}: must be a finite number > 0")
     space = sweep.parse_grid(args.space) if args.space else None
     # The scene's name is its file's stem (app/scene.py): the default --out is known now, so
     # every output is checked before the search, not after it.
