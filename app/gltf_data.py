@@ -157,11 +157,21 @@ class GltfData:
             self._accessors[key] = self._read_accessor(i, as_float)
         return self._accessors[key]
 
+    def typed(self, i: int, types: tuple[str, ...], what: str, as_float: bool = True):
+        """:meth:`accessor` for a use whose type the spec fixes (a morph target's POSITION is
+        VEC3): another type would broadcast into the geometry silently, so it is refused."""
+        typ = self.gltf["accessors"][i].get("type")
+        if typ not in types:
+            raise DataError(f"accessor {i} ({what}) is {typ!r}; the spec says {' or '.join(types)}")
+        return self.accessor(i, as_float)
+
     def _read_accessor(self, i: int, as_float: bool) -> np.ndarray:
         acc = self.gltf["accessors"][i]
         ctype, typ, count = acc["componentType"], acc["type"], int(acc["count"])
         if ctype not in _DTYPES or typ not in _NCOMP:
             raise DataError(f"accessor {i}: componentType {ctype!r} / type {typ!r} unknown")
+        if count < 0:
+            raise DataError(f"accessor {i}: count {count} is negative")
         dtype, ncomp = np.dtype(_DTYPES[ctype]), _NCOMP[typ]
         if "bufferView" in acc:
             raw = self._strided(acc.get("bufferView"), acc, dtype, ncomp, count)
@@ -198,6 +208,11 @@ class GltfData:
         view = self.view(vi)
         elem = dtype.itemsize * ncomp
         stride = int(self.gltf["bufferViews"][vi].get("byteStride") or elem)
+        if stride < elem:  # elements would overlap: every value read from the wrong bytes
+            raise DataError(
+                f"bufferView {vi}: byteStride {stride} is less than one element of its accessor "
+                f"({elem} bytes)"
+            )
         off = int(acc.get("byteOffset", 0))
         if count == 0:
             return np.zeros((0, ncomp), dtype=dtype)

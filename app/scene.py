@@ -950,7 +950,13 @@ def _decode_primitive(data: GltfData, prim: dict, morph: tuple[float, ...], need
             continue
         for name in ("POSITION", "NORMAL"):
             if name in target and out[name] is not None:
-                out[name] = out[name] + w * data.accessor(target[name])[:, :3]
+                delta = data.typed(target[name], ("VEC3",), f"a morph target's {name}")
+                if len(delta) != len(out[name]):
+                    raise DataError(
+                        f"accessor {target[name]} (a morph target's {name}) has {len(delta)} "
+                        f"elements; the primitive has {len(out[name])} vertices"
+                    )
+                out[name] = out[name] + w * delta
     if faces is None:
         ind = data.accessor(prim["indices"], as_float=False)[:, 0] if "indices" in prim else None
         faces = triangles(prim.get("mode", 4), ind, len(out["POSITION"]))
@@ -1113,8 +1119,11 @@ def _instance_matrices(data: GltfData, node: dict) -> np.ndarray | None:
     if not isinstance(ext, dict):
         return None
     attrs = ext.get("attributes") or {}
+    types = {"TRANSLATION": "VEC3", "ROTATION": "VEC4", "SCALE": "VEC3"}
     arrays = {
-        k: data.accessor(v) for k, v in attrs.items() if k in ("TRANSLATION", "ROTATION", "SCALE")
+        k: data.typed(v, (types[k],), f"EXT_mesh_gpu_instancing {k}")
+        for k, v in attrs.items()
+        if k in types
     }
     if not arrays:
         return None

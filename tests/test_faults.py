@@ -1671,3 +1671,43 @@ def test_tune_limits_must_be_finite(tmp_path, capsys, flags, needle):
     assert code == 2
     one_error_line(err, needle, "must be a finite number > 0")
     assert not (tmp_path / "t.json").exists()
+
+
+def _edited(path: Path, edit) -> Path:
+    g = json.loads(path.read_text())
+    edit(g)
+    path.write_text(json.dumps(g))
+    return path
+
+
+@pytest.mark.parametrize(
+    "edit, needle",
+    [
+        (lambda g: g["bufferViews"][0].update(byteStride=2), "bufferView 0: byteStride 2 is less"),
+        (lambda g: g["accessors"][0].update(count=-3), "accessor 0: count -3 is negative"),
+        (
+            lambda g: (
+                g["meshes"][0].update(weights=[1.0])
+                or g["meshes"][0]["primitives"][0].update(targets=[{"POSITION": 1}])
+            ),
+            "accessor 1 (a morph target's POSITION) is 'SCALAR'; the spec says VEC3",
+        ),
+        (
+            lambda g: (
+                g["nodes"][0].update(
+                    extensions={"EXT_mesh_gpu_instancing": {"attributes": {"TRANSLATION": 1}}}
+                )
+                or g.update(extensionsUsed=["EXT_mesh_gpu_instancing"])
+            ),
+            "accessor 1 (EXT_mesh_gpu_instancing TRANSLATION) is 'SCALAR'",
+        ),
+    ],
+)
+def test_gltf_accessors_read_wrongly_are_refused(tmp_path, capsys, edit, needle):
+    """Each of these rendered (rc 0) geometry that is not the file's: an overlapping stride,
+    a negative count, a SCALAR broadcast into a morph target's or an instance's xyz."""
+    path = _edited(gltf_file(tmp_path), edit)
+    code, _, err = run(["render", path, *TINY, "--out", tmp_path / "a.npy"], capsys)
+    assert code == 2
+    one_error_line(err, str(path), needle)
+    assert not (tmp_path / "a.npy").exists()
