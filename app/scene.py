@@ -1358,7 +1358,7 @@ def _build_scene(path: Path, gltf: dict, notes: _Notes) -> Scene:
         for pi, prim in enumerate(prims):
             mode = prim.get("mode", 4)
             if mode not in _SURFACE_MODES:
-                name = _MODE_NAMES.get(mode, str(mode))
+                name = _MODE_NAMES.get(mode, f"mode-{mode} (no such glTF mode; 0..6)")
                 skipped_modes[name] = skipped_modes.get(name, 0) + 1
                 continue
             if "POSITION" not in (prim.get("attributes") or {}):

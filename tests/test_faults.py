@@ -1711,3 +1711,12 @@ def test_gltf_accessors_read_wrongly_are_refused(tmp_path, capsys, edit, needle)
     assert code == 2
     one_error_line(err, str(path), needle)
     assert not (tmp_path / "a.npy").exists()
+
+
+def test_gltf_primitive_of_an_unknown_mode_is_not_counted_as_its_number(tmp_path, capsys):
+    """mode 9 read as 'the file has only 9 primitives' (it has one)."""
+    path = _edited(gltf_file(tmp_path), lambda g: g["meshes"][0]["primitives"][0].update(mode=9))
+    code, _, err = run(["render", path, *TINY, "--out", tmp_path / "a.npy"], capsys)
+    assert code == 2
+    line = one_error_line(err, str(path), "mode-9 (no such glTF mode; 0..6)")
+    assert "only 9 primitives" not in line
