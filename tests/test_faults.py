@@ -1720,3 +1720,22 @@ def test_gltf_primitive_of_an_unknown_mode_is_not_counted_as_its_number(tmp_path
     assert code == 2
     line = one_error_line(err, str(path), "mode-9 (no such glTF mode; 0..6)")
     assert "only 9 primitives" not in line
+
+
+def test_params_table_columns_line_up(capsys):
+    """gtao_max_radius_px (18 characters) and noise_step's default pushed their rows out of
+    the 15- and 8-character columns."""
+    code, out, _ = run(["params"], capsys)
+    assert code == 0
+    rows = out.splitlines()
+    assert len({row.index(" default ") for row in rows}) == 1
+    assert (
+        len(
+            {
+                row.index(" default ") + 9 + row[row.index(" default ") + 9 :].index(" a ")
+                for row in rows
+                if " a number" in row
+            }
+        )
+        == 1
+    )
