@@ -29,3 +29,11 @@ def test_a_long_caption_fits_its_tile():
     lit = np.flatnonzero((bar.max(2) > 120).any(0))
     assert lit.max() < 160 - 3, "caption text runs to the tile's edge"
     assert lit.max() > 100, "caption text is there"
+
+
+def test_a_sweep_points_plot_label_keeps_the_equals_of_a_name_without_a_short_form():
+    """'gtao_slices1' on sweep's pareto.png: the name and its value run into one word."""
+    from app.analysis.sweep import Point
+
+    p = Point("gtao", {"gtao_slices": 1, "filter_radius": 4}, 1.0, 1.0, 1.0, 0.0, {}, None)
+    assert p.short_label() == "gtao_slices=1 R4"

@@ -296,7 +296,11 @@ class Point:
         return ", ".join(f"{k}={_fmt(v)}" for k, v in self.settings.items()) or "(base)"
 
     def short_label(self) -> str:
-        return " ".join(f"{SHORT.get(k, k)}{_fmt(v)}" for k, v in self.settings.items())
+        # A name without a short form keeps its '=': 'gtao_slices1' reads as one word.
+        return " ".join(
+            f"{SHORT[k]}{_fmt(v)}" if k in SHORT else f"{k}={_fmt(v)}"
+            for k, v in self.settings.items()
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {
