@@ -1739,3 +1739,19 @@ def test_params_table_columns_line_up(capsys):
         )
         == 1
     )
+
+
+@pytest.mark.parametrize(
+    "scenes, needle",
+    [
+        ('"oops"', "scenes: 'oops' is not a list"),  # was 'missing or empty'
+        ('[{"path": "sub"}]', "scenes[0].path: 'sub' is a folder"),  # was 'no such file'
+    ],
+)
+def test_regress_manifest_scenes_say_what_is_wrong(tmp_path, capsys, scenes, needle):
+    (tmp_path / "sub").mkdir()
+    m = tmp_path / "m.json"
+    m.write_text(f'{{"sizes": ["8x8"], "scenes": {scenes}}}')
+    code, _, err = run(["regress", "record", m, "--out", tmp_path / "b", "--workers", "1"], capsys)
+    assert code == 2
+    one_error_line(err, f"{m}: {needle}")

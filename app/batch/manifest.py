@@ -315,6 +315,10 @@ def _scene_files(pattern: str, where: Path, at: str) -> list[Path]:
             raise _fail(where, at, f"{pattern!r} matches no .gltf/.glb file", "check the glob")
         return found
     path = Path(full).resolve()
+    if path.is_dir():
+        raise _fail(
+            where, at, f"{pattern!r} is a folder", f'give its scenes as a glob, "{pattern}/*.gl*"'
+        )
     if not path.is_file():
         raise _fail(where, at, f"{pattern!r}: no such file", "paths are relative to the manifest")
     if path.suffix.lower() not in SCENE_SUFFIXES:
@@ -353,7 +357,8 @@ def load(path: str | Path) -> Manifest:
         raise _fail(where, "version", f"{doc['version']!r}", f"this tool reads version {VERSION}")
     scenes = doc.get("scenes")
     if not isinstance(scenes, list) or not scenes:
-        raise _fail(where, "scenes", "missing or empty", 'add [[scenes]] entries with path = "..."')
+        what = "missing or empty" if not scenes else f"{scenes!r} is not a list"
+        raise _fail(where, "scenes", what, 'add [[scenes]] entries with path = "..."')
 
     def fields(entry: dict, at: str) -> dict:
         def get(key, default):
