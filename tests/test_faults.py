@@ -1755,3 +1755,19 @@ def test_regress_manifest_scenes_say_what_is_wrong(tmp_path, capsys, scenes, nee
     code, _, err = run(["regress", "record", m, "--out", tmp_path / "b", "--workers", "1"], capsys)
     assert code == 2
     one_error_line(err, f"{m}: {needle}")
+
+
+def test_regress_check_against_a_baseline_of_another_manifest_is_bad_input(tmp_path, capsys):
+    """It read as a regression of every case ('not in the baseline: record it', exit 1)."""
+    head = 'sizes = ["8x8"]\nmethods = ["alchemy"]\nviews = ["raw"]\n'
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text(f'{head}[[scenes]]\npath = "{DEFAULT_SCENE}"\n')
+    b.write_text(f'{head}cameras = [1]\n[[scenes]]\npath = "{DEFAULT_SCENE}"\n')
+    w = ["--workers", "1"]
+    code, _, err = run(["regress", "record", a, "--out", tmp_path / "base", *w], capsys)
+    assert code == 0, err
+    argv = ["regress", "check", b, "--baseline", tmp_path / "base", "--out", tmp_path / "r", *w]
+    code, out, err = run(argv, capsys)
+    assert code == 2
+    one_error_line(err, f"--baseline {tmp_path / 'base'}: holds none of the 1 renders", str(a))
+    assert not (tmp_path / "r").exists()

@@ -142,6 +142,13 @@ def run_check(args) -> int:
 
     manifest, shaders = _common(args)
     baseline = read_baseline(args.baseline)
+    if manifest.units and not any(u.id in baseline["units"] for u in manifest.units):
+        # A wrong folder, not N regressions: every case would read 'missing' with exit 1.
+        raise UsageError(
+            f"--baseline {args.baseline}: holds none of the {len(manifest.units)} renders of "
+            f"{args.manifest} (it was recorded from {baseline.get('manifest', 'another manifest')}); "
+            "record a baseline with this manifest, or give the baseline recorded from it"
+        )
     if args.out.resolve() == args.baseline.resolve():
         raise UsageError(f"--out {args.out}: is the baseline; give the report its own folder")
     folder = ResultsFolder(args.out, "regress check", REPORT_OUTPUTS, force=args.force)
