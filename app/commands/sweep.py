@@ -90,8 +90,8 @@ def register(sub) -> None:
         choices=("rmse", "calibrated_rmse", "flicker"),
         default="rmse",
         help="the error axis of the front and the plot (default rmse, as shipped; flicker: "
-        "RMS of A_t - A_t-1 at co-visible points along an 8-degree orbit of 5 frames, each "
-        "point rendered along it)",
+        "RMS of A_t - A_t-1 at co-visible points, each point rendered along a short orbit "
+        "from the camera, app/analysis/motion.py PROBE_ORBIT_DEG and PROBE_FRAMES)",
     )
     add_truth_options(p)
     p.set_defaults(func=run)
