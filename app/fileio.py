@@ -12,10 +12,15 @@ inputs read with a cap.
   target (``.NAME.<pid>.*.tmp`` of a process that is gone, or any older than this process)
   are removed by the next write to the same path. A failure is an :class:`OutputError` that
   says the previous file is unchanged.
-- :class:`ResultsFolder`: a command that fills a folder (compare, sweep, stability) refuses a
-  folder holding earlier results unless ``force``, and when it replaces them removes the files
-  of the previous run that this run did not write again, listed in the manifest
-  ``.aostudio-results.json`` it leaves there; it never removes a file the tool did not write.
+- :func:`together`: several files replaced as a set (tune's three), or none of them.
+- :class:`ResultsFolder`: a command that fills a folder (compare, sweep, stability, errors,
+  motion, regress) refuses a folder holding earlier results unless ``force``, builds the new
+  run beside it and swaps it in whole (the old run or the new one, file for file, never a
+  mix), carrying over the files its manifest ``.aostudio-results.json`` does not list; it
+  never removes a file the tool did not write. A lock (:func:`exclusive` for single files)
+  makes a second run into the same place refuse.
+- :func:`read_limited`: a regular input file, read in chunks up to a cap (presets, scenes).
+- The probe names a read-only file system, or one that holds no files (/proc), as such.
 """
 
 from __future__ import annotations
@@ -472,6 +477,72 @@ def _unlink(path: Path) -> None:
         pass
 
 
+def _take_lock(lock: Path, shown: str, instead: str = "another folder") -> int:
+    """An exclusive flock(2) on ``lock`` (created, holding our pid) → its descriptor; an
+    OutputError naming the holder when another process has it. flock ends with the process,
+    so a SIGKILLed holder leaves only a file, which the next run takes over."""
+    import fcntl
+
+    for _ in range(20):
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise OutputError(f"{shown}: cannot create its lock {lock} ({reason(exc)})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+            finally:
+                os.close(fd)
+            raise OutputError(
+                f"{shown}: another aostudio run{f' (process {pid})' if pid.isdigit() else ''} "
+                f"is writing it; wait for it to end, or choose {instead}"
+            ) from None
+        try:  # the holder before us may have removed the file: lock the one that is there
+            if os.fstat(fd).st_ino == os.stat(lock).st_ino:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                return fd
+        except OSError:
+            pass
+        os.close(fd)
+    raise OutputError(f"{shown}: cannot take its lock {lock}")
+
+
+def _drop_lock(fd: int, lock: Path) -> None:
+    _unlink(lock)  # while still holding it (see _take_lock's inode test)
+    os.close(fd)
+
+
+@contextmanager
+def exclusive(path: str | Path, what: str = "--out") -> Iterator[None]:
+    """Hold the lock ``.NAME.aostudio-lock`` beside ``path`` for the block: a second run
+    writing the same file(s) refuses in one line (tune's preset and the two files beside it)."""
+    path = Path(os.path.abspath(path))
+    created, p = [], path.parent
+    while not p.exists():
+        created.append(p)
+        p = p.parent
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{what} {path}: cannot create {path.parent} ({reason(exc)})") from None
+    lock = path.parent / f".{path.name}{LOCK_SUFFIX}"
+    try:
+        fd = _take_lock(lock, f"{what} {path}", "another name")
+        try:
+            yield
+        finally:
+            _drop_lock(fd, lock)
+    finally:
+        for d in created:  # deepest first; only if the run left them empty
+            try:
+                d.rmdir()
+            except OSError:
+                break
+
+
 _open_folders: set[ResultsFolder] = set()
 _redirects: list[tuple[str, Path]] = []  # (target folder, its staging folder) while writing
 
@@ -553,6 +624,7 @@ class ResultsFolder:
         self._lock_fd: int | None = None
         self._created: list[Path] = []  # folders check() created to hold the lock
         self._existed = False
+        self._pid = os.getpid()  # a forked child (a worker) never cleans up its parent's run
 
     # -- naming and what is ours
 
@@ -600,8 +672,6 @@ class ResultsFolder:
     # -- the lock
 
     def _lock(self) -> None:
-        import fcntl
-
         parent = self.target.parent
         missing = []
         p = parent
@@ -616,43 +686,16 @@ class ResultsFolder:
             ) from None
         self._created = missing
         lock = parent / f".{self.target.name}{LOCK_SUFFIX}"
-        for _ in range(20):
-            try:
-                fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-            except OSError as exc:
-                self._remove_created()
-                raise OutputError(
-                    f"{self.what} {self.folder}: cannot create its lock {lock} ({reason(exc)})"
-                ) from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                try:
-                    pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
-                finally:
-                    os.close(fd)
-                raise OutputError(
-                    f"{self.what} {self.folder}: another aostudio run"
-                    f"{f' (process {pid})' if pid.isdigit() else ''} is writing it; wait for it "
-                    "to end, or choose another folder"
-                ) from None
-            try:  # the holder before us may have removed the file: lock the one that is there
-                if os.fstat(fd).st_ino == os.stat(lock).st_ino:
-                    os.ftruncate(fd, 0)
-                    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-                    self._lock_fd, self._lock_path = fd, lock
-                    return
-            except OSError:
-                pass
-            os.close(fd)
-        raise OutputError(f"{self.what} {self.folder}: cannot take its lock {lock}")
+        try:
+            self._lock_fd, self._lock_path = _take_lock(lock, f"{self.what} {self.folder}"), lock
+        except OutputError:
+            self._remove_created()
+            raise
 
     def _unlock(self) -> None:
-        if self._lock_fd is None:
-            return
-        _unlink(self._lock_path)  # while still holding it (see _lock's inode test)
-        os.close(self._lock_fd)
-        self._lock_fd = None
+        if self._lock_fd is not None:
+            _drop_lock(self._lock_fd, self._lock_path)
+            self._lock_fd = None
 
     def _remove_created(self) -> None:
         for d in self._created:  # deepest first
@@ -905,6 +948,8 @@ class ResultsFolder:
         """Remove the staging folder and release the lock; DIR stays as it was."""
         from app.interrupts import deferred
 
+        if os.getpid() != self._pid:
+            return
         with deferred():
             if self.staging.exists() and self.staging.is_dir():
                 shutil.rmtree(self.staging, ignore_errors=True)
