@@ -166,6 +166,27 @@ def _min_samples(inputs, algo):
     return _scene(inputs, **changes)
 
 
+def _own_extremes(inputs, algo):
+    """One frame per end of each of the method's own numeric table entries (lo and hi; an
+    open lo is left out), the others at the scene's values: every method's parameter space at
+    its corners, read from the registry and the table, so a new method is covered too."""
+    out = []
+    for p in REGISTRY[algo].params:
+        if p.type not in (int, float) or p.lo is None or p.hi is None or p.choices:
+            continue
+        for v in (() if p.lo_open else (p.lo,)) + (p.hi,):
+            v = int(v) if p.type is int else float(v)
+            try:
+                out.append(_scene(inputs, f"{p.name}={v:g}", **{p.name: v}))
+            except P.ParamError:
+                pass  # a combination the table refuses (max_bands > s): not a frame
+    return out
+
+
+def _gain_zero(inputs, algo):
+    return _scene(inputs, **{REGISTRY[algo].gain: 0.0})
+
+
 def _defaults(inputs, algo):
     return _scene(inputs, "scene defaults")
 
@@ -648,6 +669,21 @@ CASES: tuple[Case, ...] = (
         _one(lambda i, a: _scene(i, hbao_attenuation=0.0, hbao_max_radius_px=1.0)),
         None,
         HBAO,
+    ),
+    # --- every method's own parameters (from the registry and the table) ------------------------
+    Case(
+        "own parameters at their ends",
+        "parameters",
+        "finite and in [0, 1] with each of the method's own table entries at its lo and at its hi",
+        _own_extremes,
+        None,
+    ),
+    Case(
+        "gain = 0",
+        "parameters",
+        "the method's gain (σ, or its contrast c) at 0: A = 1 exactly",
+        _one(_gain_zero),
+        all_equal(1.0),
     ),
     # --- filter and guard band ----------------------------------------------------------------
     Case(
