@@ -40,9 +40,9 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("frontend", ("app.frontend",)),
     ("batch", ("app.batch",)),
     ("gui", ("app.gui",)),
-    # The GUI self-test is an entry point (python -m app.gui.selftest) that parses the gui
-    # command's own options; nothing imports it.
-    ("commands", ("app.commands", "app.gui.selftest")),
+    # The GUI self-test (python -m app.commands.gui_selftest) parses the gui command's options,
+    # so it sits in the commands layer; nothing imports it.
+    ("commands", ("app.commands",)),
     ("cli", ("app.cli", "app.__main__")),
 ]
 

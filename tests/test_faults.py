@@ -1422,7 +1422,7 @@ def test_gui_selftest_out_that_cannot_be_a_folder_is_one_line(where, under_a_fil
         "under a file": under_a_file / "results",
         "read-only": read_only / "results",
     }[where]
-    cmd = [sys.executable, "-m", "app.gui.selftest", "--out", str(out), "--null-platform"]
+    cmd = [sys.executable, "-m", "app.commands.gui_selftest", "--out", str(out), "--null-platform"]
     cmd, fn = unprivileged(cmd) if where == "read-only" else (cmd, None)
     res = subprocess.run(
         cmd, capture_output=True, text=True, cwd=ROOT, env=env(), timeout=60, preexec_fn=fn

@@ -3,8 +3,8 @@ window itself in a subprocess under an Xvfb this module starts.
 
 Why a subprocess: this process holds a standalone EGL context (conftest.py), and a GLX window
 made current on the same thread after it kills the process (moderngl-notes.md). The
-subprocess, ``python -m app.gui.selftest``, drives the real window with the ImGui test engine
-and writes ``results.json``, screenshots and AO read-backs that the tests below check. In CI
+subprocess, ``python -m app.commands.gui_selftest``, drives the real window with the ImGui test
+engine and writes ``results.json``, screenshots and AO read-backs that the tests below check. In CI
 (CI=true) a missing Xvfb fails these tests; elsewhere they are skipped with the reason.
 """
 
@@ -391,7 +391,7 @@ def gui(xdisplay, tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("gui")
     size = f"{GUI_SIZE[0]}x{GUI_SIZE[1]}"
     proc = subprocess.run(
-        [sys.executable, "-m", "app.gui.selftest", "--out", str(out), "--size", size],
+        [sys.executable, "-m", "app.commands.gui_selftest", "--out", str(out), "--size", size],
         env=_env(xdisplay),
         cwd=ROOT,
         capture_output=True,

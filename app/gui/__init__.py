@@ -12,5 +12,4 @@ own tests. The modules, GUI-free ones first:
 - :mod:`app.gui.viewer`    the view area: grid / single + thumbnails, A/B wipe, pixel zoom
 - :mod:`app.gui.panels`    parameters panel, menus, dialogs, status and timings
 - :mod:`app.gui.studio`    the runner wiring (imgui-bundle + moderngl), ``--screenshot``
-- :mod:`app.gui.selftest`  the GUI test-engine scripts, run in a subprocess by the tests
 """

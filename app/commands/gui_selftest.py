@@ -1,6 +1,6 @@
 """Drive the studio with the ImGui test engine, as an artist would, and record what happened.
 
-    python -m app.gui.selftest --out DIR [--size WxH] [--bench-only]
+    python -m app.commands.gui_selftest --out DIR [--size WxH] [--bench-only]
 
 Needs a display (the tests start Xvfb) or ``--null-platform`` (GLFW's null platform + EGL).
 It runs in its own process: the test suite's other tests hold a standalone EGL context, and a
@@ -625,7 +625,7 @@ def _median_passes(history) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m app.gui.selftest")
+    ap = argparse.ArgumentParser(prog="python -m app.commands.gui_selftest")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--size", default="480x270", help="render size (the CLI's --size)")
     ap.add_argument("--window", default="1280x800")
