@@ -509,7 +509,8 @@ DECOMPOSITION_TIP = (
 )
 SLOW_METHODS_TIP = (
     "The converged estimate renders at the table's maximum samples, one rotation per frame:\n"
-    "at 1280×720 on llvmpipe about 0.6 s (Alchemy), 0.8 s (VO) and 8 s (HBAO) a frame."
+    "at 1280×720 on llvmpipe about 0.6 s (Alchemy), 0.8 s (VO) and 8 s (HBAO) a frame;\n"
+    "GTAO (16 slices × 2 × 16 steps) 0.57 s at 480×270, HBAO 0.62 s there."
 )
 
 
