@@ -1592,3 +1592,82 @@ def test_a_second_tune_into_the_same_out_refuses_before_its_search(gl, tmp_path)
         "tuned.report.json",
         "tuned.shipped-tone.json",
     ]  # and no lock left
+
+
+def test_motion_at_one_pixel_writes_null_not_nan_for_a_pair_with_nothing_covisible(tmp_path):
+    """A pair with no co-visible point has no flicker: JSON null, not a NaN that json refuses
+    (which ended the run with 'Out of range float values are not JSON compliant')."""
+    r = sub(["motion", "--size", "1x1", "--frames", "2", "--rays", "0", "--out", tmp_path / "m"])
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "m" / "motion.json").read_text())
+    for m in doc["methods"].values():
+        assert m["flicker_per_pair"] == [None]
+    assert (tmp_path / "m" / "motion.png").stat().st_size > 0
+
+
+def test_motion_path_file_with_a_camera_beyond_the_scale_is_one_line(tmp_path, capsys):
+    f = tmp_path / "far.json"
+    f.write_text(json.dumps({"cameras": [{"look_from": [1e308, 2, 3], "look_at": [0, 0, 0]}]}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy overflow warning on the way
+        code, _, err = run(["motion", *TINY, "--path", f, "--out", tmp_path / "m"], capsys)
+    assert code == 2
+    one_error_line(err, f"--path {f}: cameras[0].look_from", "beyond what its scale allows")
+    code, _, err = run(["motion", *TINY, "--path", "dolly:-1e30", "--out", tmp_path / "m"], capsys)
+    assert code == 2
+    one_error_line(err, "--path dolly:-1e30:", "beyond what its scale allows")
+
+
+@pytest.mark.parametrize(
+    "line, needle",
+    [
+        ('set = ["k=1000"]', "scenes[0].set[0]: k = 1000: must be a number in [0.01, 100]"),
+        ('set = ["nope=3"]', "scenes[0].set[0]:"),
+        ("cameras = [{look_from = [1e300, 2, 3]}]", "scenes[0].cameras[0].look_from:"),
+    ],
+)
+def test_regress_manifest_values_are_checked_before_any_render(tmp_path, capsys, line, needle):
+    """Once a FAIL per render and an empty baseline.json ('0 of 4 recorded')."""
+    m = tmp_path / "m.toml"
+    m.write_text(f'sizes = ["8x8"]\n{line}\n[[scenes]]\npath = "{DEFAULT_SCENE}"\n')
+    code, out, err = run(
+        ["regress", "record", m, "--out", tmp_path / "b", "--workers", "1"], capsys
+    )
+    assert code == 2
+    one_error_line(err, f"{m}: {needle}")
+    assert "FAIL" not in out and not (tmp_path / "b").exists()
+
+
+def test_regress_shaders_missing_a_lib_file_is_named_by_the_users_folder(tmp_path, capsys):
+    """The failure named the worker's temporary copy (/tmp/aostudio-shaders-N/<hash>/…), a
+    folder the user never made."""
+    m = tmp_path / "m.toml"
+    m.write_text(
+        f'sizes = ["8x8"]\nmethods = ["gtao"]\nviews = ["raw"]\n[[scenes]]\npath = "{DEFAULT_SCENE}"\n'
+    )
+    base = ["--workers", "1"]
+    code, _, err = run(["regress", "record", m, "--out", tmp_path / "b", *base], capsys)
+    assert code == 0, err
+    shaders = tmp_path / "sh"
+    shutil.copytree(ROOT / "shaders", shaders)
+    (shaders / "lib" / "gtao_core.glsl").unlink()
+    argv = ["regress", "check", m, "--baseline", tmp_path / "b", "--out", tmp_path / "r"]
+    code, out, err = run([*argv, "--shaders", shaders, *base], capsys)
+    assert code == 1, err
+    assert f"{shaders}/lib/gtao_core.glsl" in out, out
+    assert "aostudio-shaders-" not in out + err
+
+
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--target-error", "0.2", "--max-flicker", "inf"], "--max-flicker inf"),
+        (["--budget-ms", "inf"], "--budget-ms inf"),
+        (["--target-error", "nan"], "--target-error nan"),
+    ],
+)
+def test_tune_limits_must_be_finite(tmp_path, capsys, flags, needle):
+    code, out, err = run(["tune", *TINY, *flags, "--out", tmp_path / "t.json"], capsys)
+    assert code == 2
+    one_error_line(err, needle, "must be a finite number > 0")
+    assert not (tmp_path / "t.json").exists()
