@@ -1643,7 +1643,8 @@ def test_regress_shaders_missing_a_lib_file_is_named_by_the_users_folder(tmp_pat
     folder the user never made."""
     m = tmp_path / "m.toml"
     m.write_text(
-        f'sizes = ["8x8"]\nmethods = ["gtao"]\nviews = ["raw"]\n[[scenes]]\npath = "{DEFAULT_SCENE}"\n'
+        'sizes = ["8x8"]\nmethods = ["gtao"]\nviews = ["raw"]\n'
+        f'[[scenes]]\npath = "{DEFAULT_SCENE}"\n'
     )
     base = ["--workers", "1"]
     code, _, err = run(["regress", "record", m, "--out", tmp_path / "b", *base], capsys)
