@@ -1422,7 +1422,7 @@ def test_gui_selftest_out_that_cannot_be_a_folder_is_one_line(where, under_a_fil
         "under a file": under_a_file / "results",
         "read-only": read_only / "results",
     }[where]
-    cmd = [sys.executable, "-m", "app.gui.selftest", "--out", str(out), "--null-platform"]
+    cmd = [sys.executable, "-m", "app.commands.gui_selftest", "--out", str(out), "--null-platform"]
     cmd, fn = unprivileged(cmd) if where == "read-only" else (cmd, None)
     res = subprocess.run(
         cmd, capture_output=True, text=True, cwd=ROOT, env=env(), timeout=60, preexec_fn=fn
@@ -1643,7 +1643,8 @@ def test_regress_shaders_missing_a_lib_file_is_named_by_the_users_folder(tmp_pat
     folder the user never made."""
     m = tmp_path / "m.toml"
     m.write_text(
-        f'sizes = ["8x8"]\nmethods = ["gtao"]\nviews = ["raw"]\n[[scenes]]\npath = "{DEFAULT_SCENE}"\n'
+        'sizes = ["8x8"]\nmethods = ["gtao"]\nviews = ["raw"]\n'
+        f'[[scenes]]\npath = "{DEFAULT_SCENE}"\n'
     )
     base = ["--workers", "1"]
     code, _, err = run(["regress", "record", m, "--out", tmp_path / "b", *base], capsys)
