@@ -1772,3 +1772,11 @@ def test_regress_check_against_a_baseline_of_another_manifest_is_bad_input(tmp_p
     assert code == 2
     one_error_line(err, f"--baseline {tmp_path / 'base'}: holds none of the 1 renders", str(a))
     assert not (tmp_path / "r").exists()
+
+
+def test_render_falloff_choices_name_each_falloff_once():
+    """GTAO's truth is 'ao': the usage read {ao,alchemy,vo,hbao,ao}."""
+    r = sub(["render", "--help"])
+    assert r.returncode == 0
+    choices = re.search(r"--falloff \{([^}]*)\}", r.stdout).group(1).split(",")
+    assert len(choices) == len(set(choices)) and "ao" in choices

@@ -51,7 +51,7 @@ def register(sub) -> None:
     )
     r.add_argument(
         "--falloff",
-        choices=("ao", *(REGISTRY[a].truth for a in ALGOS)),
+        choices=tuple(dict.fromkeys(("ao", *(REGISTRY[a].truth for a in ALGOS)))),  # GTAO's is "ao"
         default="ao",
         help="for --algo reference only: binary AO (default) or the obscurance a method implies",
     )
