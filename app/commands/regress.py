@@ -144,9 +144,10 @@ def run_check(args) -> int:
     baseline = read_baseline(args.baseline)
     if manifest.units and not any(u.id in baseline["units"] for u in manifest.units):
         # A wrong folder, not N regressions: every case would read 'missing' with exit 1.
+        origin = baseline.get("manifest", "another manifest")
         raise UsageError(
             f"--baseline {args.baseline}: holds none of the {len(manifest.units)} renders of "
-            f"{args.manifest} (it was recorded from {baseline.get('manifest', 'another manifest')}); "
+            f"{args.manifest} (it was recorded from {origin}); "
             "record a baseline with this manifest, or give the baseline recorded from it"
         )
     if args.out.resolve() == args.baseline.resolve():
