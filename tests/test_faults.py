@@ -1780,3 +1780,16 @@ def test_render_falloff_choices_name_each_falloff_once():
     assert r.returncode == 0
     choices = re.search(r"--falloff \{([^}]*)\}", r.stdout).group(1).split(",")
     assert len(choices) == len(set(choices)) and "ao" in choices
+
+
+def test_motion_needs_a_pair_of_frames(tmp_path, capsys):
+    """One frame ran, and printed a view dependence of 0.0000 that measured nothing."""
+    code, _, err = run(["motion", *TINY, "--frames", "1", "--out", tmp_path / "m"], capsys)
+    assert code == 2
+    one_error_line(err, "--frames 1: must be in [2, 1000]")
+    f = tmp_path / "one.json"
+    f.write_text(json.dumps({"cameras": [{"look_from": [4, 3, 5], "look_at": [0, 0, 0]}]}))
+    code, _, err = run(["motion", *TINY, "--path", f, "--out", tmp_path / "m"], capsys)
+    assert code == 2
+    one_error_line(err, f"--path {f}: 1 camera; a motion needs at least 2")
+    assert not (tmp_path / "m").exists()

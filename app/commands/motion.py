@@ -88,8 +88,9 @@ def run(args) -> int:
         spec = parse_path(args.path)
     except PathError as e:
         raise UsageError(str(e)) from None
-    if spec.kind != "file" and not 1 <= args.frames <= MAX_FRAMES:
-        raise UsageError(f"--frames {args.frames}: must be in [1, {MAX_FRAMES}]")
+    # One frame has no pair: no flicker, and a view dependence of 0 that measured nothing.
+    if spec.kind != "file" and not 2 <= args.frames <= MAX_FRAMES:
+        raise UsageError(f"--frames {args.frames}: must be in [2, {MAX_FRAMES}]")
     folder = ResultsFolder(args.out, "motion", OUTPUTS, force=args.force)
     folder.check()
     scene, camera, params = scene_setup(args)
@@ -97,6 +98,8 @@ def run(args) -> int:
         cams = cameras(spec, camera, args.frames, scene.bounds)
     except PathError as e:
         raise UsageError(str(e)) from None
+    if len(cams) < 2:
+        raise UsageError(f"--path {args.path}: 1 camera; a motion needs at least 2 (a pair)")
 
     from app.analysis import motion
     from app.gl.context import create_context
