@@ -204,6 +204,17 @@ def cameras(spec: PathSpec, start: Camera, frames: int, bounds=None) -> list[Cam
                 f"--path {spec.text}: a dolly of {resolved_amount(spec, start):g} m reaches the "
                 f"target {_distance(start):.3g} m away; use a shorter one"
             )
+        view = np.asarray(start.target, float) - np.asarray(start.position, float)
+        if (
+            spec.kind in ("orbit", "pan")
+            and resolved_amount(spec, start) != 0
+            and math.hypot(view[0], view[2]) <= 1e-6 * float(np.linalg.norm(view))
+        ):  # both turn about the vertical: a camera looking along it would not move
+            raise PathError(
+                f"--path {spec.text}: the camera looks straight {'down' if view[1] < 0 else 'up'}"
+                f", along the vertical axis {spec.kind} turns about, so no frame would differ; "
+                "tilt it (--look-from) or use dolly"
+            )
         cams = [at(spec, start, i / (frames - 1) if frames > 1 else 0.0) for i in range(frames)]
     if bounds is None or spec.kind == "static":
         return cams

@@ -1793,3 +1793,12 @@ def test_motion_needs_a_pair_of_frames(tmp_path, capsys):
     assert code == 2
     one_error_line(err, f"--path {f}: 1 camera; a motion needs at least 2")
     assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize("path", ["orbit:90", "pan"])
+def test_motion_orbit_or_pan_of_a_camera_looking_straight_down_is_refused(tmp_path, capsys, path):
+    """It ran as a static path and read flicker 0 for an 'orbit:90'."""
+    argv = ["motion", *TINY, "--look-from", "0,10,0", "--look-at", "0,0,0", "--path", path]
+    code, _, err = run([*argv, "--out", tmp_path / "m"], capsys)
+    assert code == 2
+    one_error_line(err, f"--path {path}: the camera looks straight down", "no frame would differ")
