@@ -1802,3 +1802,15 @@ def test_motion_orbit_or_pan_of_a_camera_looking_straight_down_is_refused(tmp_pa
     code, _, err = run([*argv, "--out", tmp_path / "m"], capsys)
     assert code == 2
     one_error_line(err, f"--path {path}: the camera looks straight down", "no frame would differ")
+
+
+def test_stability_at_a_thumbnail_size_does_not_fail_the_clamp_it_cannot_see(tmp_path, capsys):
+    """At 64x36 r′_max is 9 px: HBAO's and GTAO's few taps within it darken the floor by less
+    than the check's 0.05, and 'touching the near plane' FAILed (exit 1) although the clamp
+    held. Now n/a, saying why; at 320x180 the same case still passes on its numbers."""
+    argv = ["stability", "--algos", "hbao,gtao", "--only", "touching", "--large", "none"]
+    code, out, _ = run([*argv, "--size", "64x36", "--out", tmp_path / "s"], capsys)
+    assert code == 0, out
+    assert "2 checks: 0 pass, 2 n/a, 0 FAIL" in out
+    report = (tmp_path / "s" / "report.md").read_text()
+    assert "too few px within reach" in report and "the clamp held" in report

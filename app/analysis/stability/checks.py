@@ -199,6 +199,9 @@ def filtered_equals_raw():
     return check
 
 
+MIN_CLAMP_PX = 16  # r′_max below which clamp_holds cannot see the wall occlude (HBAO: 13.5 px)
+
+
 def clamp_holds(margin_px: float = 2.0, tol: float = 1e-3):
     """r′ ≤ r′_max near the near plane, seen on screen: no floor pixel farther than
     r′_max + margin from the wall is darker than 1 − tol (with taps out to r′ it would be),
@@ -224,6 +227,14 @@ def clamp_holds(margin_px: float = 2.0, tol: float = 1e-3):
             return Outcome(False, f"setup: {far.sum()} far / {near.sum()} near floor px")
         dark_far = float((1 - f.raw_full[far]).max())
         dark_near = float((1 - f.raw_full[near]).max())
+        if dark_far <= tol and dark_near <= 0.05 and r_max < MIN_CLAMP_PX:
+            # A few px of reach hold too few taps to show the wall occluding (HBAO's and
+            # GTAO's steps): that says nothing of the clamp, which held.
+            return not_applicable(
+                f"r′_max = {r_max:.1f} px at this size: too few px within reach to see the wall "
+                f"occlude (within it up to {fmt(dark_near)}); the clamp held (beyond it ≤ "
+                f"{fmt(dark_far)}); run at a size where r′_max ≥ {MIN_CLAMP_PX} px"
+            )
         ok = dark_far <= tol and dark_near > 0.05
         return Outcome(
             ok,
