@@ -10,6 +10,10 @@ own tests. The modules, GUI-free ones first:
   workspace)
 - :mod:`app.gui.renderer`  Pipelines at preview and full resolution, view textures, warm-up
 - :mod:`app.gui.viewer`    the view area: grid / single + thumbnails, A/B wipe, pixel zoom
-- :mod:`app.gui.panels`    parameters panel, menus, dialogs, status and timings
+- :mod:`app.gui.panels`    the frame of windows; each section is a module of its own:
+  :mod:`~app.gui.menus`, :mod:`~app.gui.parameters_panel`, :mod:`~app.gui.timings_panel`,
+  :mod:`~app.gui.decomposition_panel`, :mod:`~app.gui.motion_panel`, :mod:`~app.gui.messages`
+  (log, error banner), :mod:`~app.gui.views_panel` (toolbar, status), :mod:`~app.gui.dialogs`
+  (confirmations, path dialogs, the panels' state), :mod:`~app.gui.style`
 - :mod:`app.gui.studio`    the runner wiring (imgui-bundle + moderngl), ``--screenshot``
 """

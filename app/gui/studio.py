@@ -39,7 +39,7 @@ from app import DEFAULT_SCENE, PRESET_DIR
 from app.algorithms import PRIMARY
 from app.camera import fit_to_bounds
 from app.frontend import UsageError, resolve_camera, resolve_params
-from app.gui import decomposition, live_reference, motion_view, panels, store
+from app.gui import decomposition, dialogs, live_reference, motion_view, panels, store
 from app.gui.document import Document
 from app.gui.orbit import Orbit
 from app.gui.renderer import Renderer, algos_for
@@ -110,7 +110,7 @@ class Studio:
         self._last_frame = 0.0
         self._calls: list[tuple[Callable, threading.Event, list]] = []
         self._calls_lock = threading.Lock()
-        self.ui = panels.UiState()
+        self.ui = dialogs.UiState()
         self._drop_cb = None
         self.exit_code = 0
 
@@ -599,7 +599,7 @@ class Studio:
     def guarded(self, action: Callable[[], None], what: str) -> None:
         """Run ``action`` now if nothing is unsaved, else after the artist confirms."""
         if self.doc.dirty:
-            self.ui.confirm = panels.Confirm(
+            self.ui.confirm = dialogs.Confirm(
                 f"The parameters have unsaved changes ({', '.join(self.doc.changed_names())}).\n"
                 f"{what} anyway?",
                 action,
@@ -672,7 +672,7 @@ class Studio:
                 except store.StoreError as exc2:
                     self.error(str(exc2))
 
-            self.ui.confirm = panels.Confirm(
+            self.ui.confirm = dialogs.Confirm(
                 f"{exc}\nReplace it? (the old file is kept as a numbered backup NAME.N.bak)",
                 forced,
                 yes="Replace it",
