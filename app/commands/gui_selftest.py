@@ -49,7 +49,7 @@ class Script:
         t0 = time.time()
         ctx.yield_(2)
         while time.time() - t0 < timeout:
-            r = self.app.renderer
+            r = self.app.session.renderer
             if r is not None and r.settled and not self.app.interacting:
                 ctx.yield_(2)
                 return
@@ -81,23 +81,25 @@ class Script:
         ctx.yield_()
 
     def mean(self, ctx, view: str = "filtered") -> float:
-        m = self.on_gui(ctx, lambda: self.app.renderer.mean(view))  # a read-back: GUI thread
+        m = self.on_gui(
+            ctx, lambda: self.app.session.renderer.mean(view)
+        )  # a read-back: GUI thread
         assert m is not None, f"view {view} is not on screen"
         return m
 
     def save_ao(self, ctx, name: str) -> str:
         path = self.out / f"ao_{name}.npy"
-        ao = self.on_gui(ctx, lambda: self.app.renderer.read_ao("filtered"))
+        ao = self.on_gui(ctx, lambda: self.app.session.renderer.read_ao("filtered"))
         np.save(path, ao)
         return str(path)
 
     def state(self) -> dict:
         app = self.app
         return {
-            "params": dict(app.params),
-            "camera": app.orbit.to_json(),
-            "size": list(app.renderer.size),
-            "scene": str(app.scene_path),
+            "params": dict(app.session.params),
+            "camera": app.session.orbit.to_json(),
+            "size": list(app.session.renderer.size),
+            "scene": str(app.session.scene_path),
         }
 
     # -- the run -------------------------------------------------------------------------
@@ -134,21 +136,21 @@ class Script:
         self.gpu_views(ctx)
 
         self.step("drag the σ slider to the right")
-        sigma0 = app.params.sigma
+        sigma0 = app.session.params.sigma
         ctx.item_drag_with_delta("//Parameters/###sigma", (45, 0))
         self.settle(ctx)
-        res["sigma_before"], res["sigma_after"] = sigma0, app.params.sigma
+        res["sigma_before"], res["sigma_after"] = sigma0, app.session.params.sigma
         res["mean_after_drag"] = self.mean(ctx)
-        res["dirty_after_drag"] = app.doc.dirty
+        res["dirty_after_drag"] = app.session.doc.dirty
         res["shot_sigma"] = self.shot(ctx, "sigma_dragged")
 
         self.step("undo and redo the drag")
         ctx.item_click("//Parameters/Undo")
         ctx.yield_(2)
-        res["sigma_after_undo"] = app.params.sigma
+        res["sigma_after_undo"] = app.session.params.sigma
         ctx.item_click("//Parameters/Redo")
         ctx.yield_(2)
-        res["sigma_after_redo"] = app.params.sigma
+        res["sigma_after_redo"] = app.session.params.sigma
         self.settle(ctx)
 
         self.step("switch views: single raw AO, A/B wipe, pixel zoom, LOD, guard band")
@@ -175,11 +177,11 @@ class Script:
         self.settle(ctx)
         res["shot_lod"] = self.shot(ctx, "lod")
         res["lod_swatches"] = app.viewer.lod_swatches
-        lod = self.on_gui(ctx, lambda: app.renderer.read_image("lod"))
+        lod = self.on_gui(ctx, lambda: app.session.renderer.read_image("lod"))
         res["lod_view_colours"] = np.unique(lod.reshape(-1, 3), axis=0).tolist()
         self.combo(ctx, "View", "Full frame with guard band")
         self.settle(ctx)
-        res["full_view_size"] = list(app.renderer.textures["full"].size)
+        res["full_view_size"] = list(app.session.renderer.textures["full"].size)
         res["shot_full"] = self.shot(ctx, "guard_band")
         ctx.item_click("//Views/Grid")
         self.settle(ctx)
@@ -191,7 +193,7 @@ class Script:
         t0 = time.time()
         while time.time() - t0 < SETTLE_TIMEOUT_S:
             snap = app.live.snapshot()
-            if snap is not None and snap.rays >= 4 and "reference" in app.renderer.textures:
+            if snap is not None and snap.rays >= 4 and "reference" in app.session.renderer.textures:
                 break
             ctx.yield_()
         snap = app.live.snapshot()
@@ -203,7 +205,7 @@ class Script:
         self.combo(ctx, "B", "Error: Alchemy − reference")
         ctx.yield_(3)
         self.settle(ctx)
-        res["error_view"] = "error" in app.renderer.textures
+        res["error_view"] = "error" in app.session.renderer.textures
         ctx.item_input_value("//Parameters/###s", 6)  # a cheaper variant: a second point
         self.settle(ctx)
         ctx.yield_(3)
@@ -231,14 +233,14 @@ class Script:
         ctx.item_input_value("//$FOCUSED/###path", str(saved))  # types it and presses Enter
         ctx.yield_(3)
         res["saved_path"] = str(saved)
-        res["doc_path"] = str(app.doc.path)
-        res["dirty_after_save"] = app.doc.dirty
-        res["params_at_save"] = dict(app.params)
+        res["doc_path"] = str(app.session.doc.path)
+        res["dirty_after_save"] = app.session.doc.dirty
+        res["params_at_save"] = dict(app.session.params)
 
         self.step("load a broken preset: the error shows, the parameters stay")
         broken = self.out / "broken.json"
         broken.write_text('{"format": "alchemy-ao-preset", "version": 1, "params": {"sigma": -1}}')
-        before = dict(app.params)
+        before = dict(app.session.params)
         ctx.item_click("//Parameters/Open…")
         ctx.yield_(2)
         ctx.item_click("//$FOCUSED/###path")
@@ -246,7 +248,7 @@ class Script:
         ctx.item_click("//$FOCUSED/###path_ok")
         self.settle(ctx)
         res["broken_banner"] = app.banner
-        res["params_after_broken"] = dict(app.params)
+        res["params_after_broken"] = dict(app.session.params)
         res["params_before_broken"] = before
         res["shot_broken"] = self.shot(ctx, "broken_preset")
         ctx.item_click("//Views/###dismiss_error")
@@ -254,19 +256,19 @@ class Script:
         self.step("drop a broken glTF: the error shows, the scene stays")
         bad = self.out / "broken.glb"
         bad.write_bytes(b"glTF\x02\x00\x00\x00garbage")
-        scene_before = str(app.scene_path)
-        self.on_gui(ctx, lambda: app.on_drop([str(bad)]))
+        scene_before = str(app.session.scene_path)
+        self.on_gui(ctx, lambda: app.session.on_drop([str(bad)]))
         self.settle(ctx)
         res["bad_gltf_banner"] = app.banner
-        res["scene_after_bad_gltf"] = str(app.scene_path)
+        res["scene_after_bad_gltf"] = str(app.session.scene_path)
         res["scene_before_bad_gltf"] = scene_before
         ctx.item_click("//Views/###dismiss_error")
 
         self.step("edit k, then open the saved preset: confirm, cancel, confirm, discard")
         ctx.item_input_value("//Parameters/###k", 2.5)
         ctx.yield_(2)
-        res["k_edited"] = app.params.k
-        res["dirty_after_k"] = app.doc.dirty
+        res["k_edited"] = app.session.params.k
+        res["dirty_after_k"] = app.session.doc.dirty
         ctx.item_click("//Parameters/Open…")
         ctx.yield_(2)
         ctx.item_input_value("//$FOCUSED/###path", str(saved))
@@ -277,15 +279,15 @@ class Script:
         res["shot_confirm"] = self.shot(ctx, "confirm_unsaved")
         ctx.item_click("//$FOCUSED/###confirm_cancel")
         ctx.yield_(2)
-        res["k_after_cancel"] = app.params.k
+        res["k_after_cancel"] = app.session.params.k
         ctx.item_click("//Parameters/Open…")
         ctx.yield_(2)
         ctx.item_input_value("//$FOCUSED/###path", str(saved))
         ctx.yield_(3)
         ctx.item_click("//$FOCUSED/###confirm_yes")
         self.settle(ctx)
-        res["k_after_discard"] = app.params.k
-        res["dirty_after_reload"] = app.doc.dirty
+        res["k_after_discard"] = app.session.params.k
+        res["dirty_after_reload"] = app.session.doc.dirty
 
         self.step("the GUI's AO for the saved preset and the start camera (vs the CLI)")
         res["end_state"] = self.state()
@@ -295,30 +297,30 @@ class Script:
         box = ctx.item_info("//Views").rect_full
         centre = ((box.min.x + box.max.x) / 2, (box.min.y + box.max.y) / 2)
         ctx.mouse_move_to_pos(centre)
-        target0 = list(app.orbit.target)
+        target0 = list(app.session.orbit.target)
         ctx.key_down(imgui.Key.w)
         ctx.yield_(6)
         ctx.key_up(imgui.Key.w)
         self.settle(ctx)
-        res["fly_moved"] = float(np.linalg.norm(np.subtract(app.orbit.target, target0)))
+        res["fly_moved"] = float(np.linalg.norm(np.subtract(app.session.orbit.target, target0)))
         res["fly_forward"] = float(
-            np.dot(np.subtract(app.orbit.target, target0), app.orbit.axes()[2])
+            np.dot(np.subtract(app.session.orbit.target, target0), app.session.orbit.axes()[2])
         )
 
         self.step("orbit, dolly and reset the camera")
-        yaw0 = app.orbit.yaw
+        yaw0 = app.session.orbit.yaw
         ctx.mouse_move_to_pos(centre)
         ctx.mouse_drag_with_delta((80, -20))
         self.settle(ctx)
-        res["yaw_change"] = app.orbit.yaw - yaw0
+        res["yaw_change"] = app.session.orbit.yaw - yaw0
         res["shot_orbit"] = self.shot(ctx, "orbit")
         ctx.mouse_move_to_pos(centre)
         ctx.key_press(imgui.Key.f)
         self.settle(ctx)
-        res["camera_after_reset"] = app.orbit.to_json()
+        res["camera_after_reset"] = app.session.orbit.to_json()
         self.step("save the workspace with the camera")
         ws = self.out / "session.aoworkspace.json"
-        self.on_gui(ctx, lambda: app.save_workspace(ws))
+        self.on_gui(ctx, lambda: app.session.save_workspace(ws))
         res["workspace"] = str(ws)
         res["shot_end"] = self.shot(ctx, "end")
         res["messages"] = [m[:2] for m in app.messages]
@@ -333,7 +335,7 @@ class Script:
         app, res = self.app, self.results
         d = app.decomposition
         # At the start's parameters (undone at the end), for the screenshot in docs/gui.md.
-        self.on_gui(ctx, lambda: app.doc.edit(app.doc.saved, final=True))
+        self.on_gui(ctx, lambda: app.session.doc.edit(app.session.doc.saved, final=True))
         self.settle(ctx)
         # Fold what is above the panel, so that the screenshot shows it.
         folds = ("###group_artist", "###group_engine", "###timings")
@@ -360,13 +362,13 @@ class Script:
             res["decomposition_stats"] = m.stats
             res["decomposition_sum_error"] = m.sum_error
             res["decomposition_size"] = list(m.maps["total"].shape[::-1])
-            res["decomposition_params_are_the_start"] = app.params == app.doc.saved
+            res["decomposition_params_are_the_start"] = app.session.params == app.session.doc.saved
 
             def thumbnails():
                 """The total's map is the Error view's image, bit for bit (same key, same
                 F − W), and every thumbnail's texture holds its map."""
                 total = d.image(PRIMARY.name, "total")
-                view = error_image(app.renderer.read_ao("filtered"), app.live.snapshot())
+                view = error_image(app.session.renderer.read_ao("filtered"), app.live.snapshot())
                 same = {}
                 for part in ("total", "screen_space", "estimator", "noise", "filter"):
                     tex = d.texture(app.ctx, PRIMARY.name, part)
@@ -383,12 +385,14 @@ class Script:
         ctx.yield_(3)
         res["shot_decomposition"] = self.shot(ctx, "decomposition")
         res["decomposition_thumbs"] = dict(app.ui.extra.get("decomposition_thumbs", {}))
-        k0 = app.params.k
-        self.on_gui(ctx, lambda: app.edit(app.params.replace(k=k0 * 1.5), final=True))
+        k0 = app.session.params.k
+        self.on_gui(
+            ctx, lambda: app.session.edit(app.session.params.replace(k=k0 * 1.5), final=True)
+        )
         ctx.yield_(2)
         res["decomposition_after_edit"] = [d.stage, d.result is None]
-        self.on_gui(ctx, app.undo)  # k
-        self.on_gui(ctx, app.undo)  # back to the parameters of the steps before
+        self.on_gui(ctx, app.session.undo)  # k
+        self.on_gui(ctx, app.session.undo)  # back to the parameters of the steps before
         ctx.item_click("//Parameters/###decomposition")
         for f in folds:
             ctx.item_click(f"//Parameters/{f}")
@@ -422,11 +426,13 @@ class Script:
         ctx.yield_(3)
         res["motion_images"] = dict(app.ui.extra.get("motion_images", {}))
         res["shot_motion"] = self.shot(ctx, "motion")
-        s0 = app.params.s
-        self.on_gui(ctx, lambda: app.edit(app.params.replace(s=max(3, s0 // 2)), final=True))
+        s0 = app.session.params.s
+        self.on_gui(
+            ctx, lambda: app.session.edit(app.session.params.replace(s=max(3, s0 // 2)), final=True)
+        )
         ctx.yield_(3)
         res["motion_after_edit"] = [m.summary is None, m.frames_done]
-        self.on_gui(ctx, app.undo)
+        self.on_gui(ctx, app.session.undo)
         ctx.item_click("//Parameters/###motion")
         for f in folds:
             ctx.item_click(f"//Parameters/{f}")
@@ -444,7 +450,7 @@ class Script:
         (x, y), (w, h) = app.viewer.rects["lit"]
         ctx.mouse_move_to_pos((x + w / 3, y + h / 2))
         t0 = time.time()
-        while not app.renderer.still and time.time() - t0 < SETTLE_TIMEOUT_S:
+        while not app.session.renderer.still and time.time() - t0 < SETTLE_TIMEOUT_S:
             ctx.yield_()  # the status line's mean reads the still frame back once
         ctx.yield_(3)
         with Transfers() as still:
@@ -453,7 +459,7 @@ class Script:
         res["still_frames_transfer_callers"] = still.callers
         res["hover_text"] = app.viewer.hover_text
         drawn = dict(app.viewer.drawn)
-        r = app.renderer
+        r = app.session.renderer
         res["drawn_views"] = sorted(drawn)
         res["drawn_are_gpu_views"] = {
             v: glo == r.textures[v].glo and r.is_gpu_view(v) for v, glo in drawn.items()
@@ -468,18 +474,22 @@ class Script:
         res["gpu_view_is_the_composite"] = self.on_gui(ctx, same_as_composite)
         ctx.mouse_move_to_pos((box.min.x - 200, box.min.y + 20))  # off the views
         ctx.yield_(2)
-        sigma0 = app.params.sigma
+        sigma0 = app.session.params.sigma
         first = len(app.frame_log)
         with Transfers() as dragged:
             for i in range(n):
                 app.call_soon(
-                    lambda i=i: app.edit(app.params.replace(sigma=sigma0 * (1 + 0.03 * i)), False)
+                    lambda i=i: app.session.edit(
+                        app.session.params.replace(sigma=sigma0 * (1 + 0.03 * i)), False
+                    )
                 )
                 ctx.yield_()
         res["sigma_frames_transfers"] = dragged.calls
         res["sigma_frames_transfer_callers"] = dragged.callers
         res["sigma_frames_rendered"] = sum(1 for f in app.frame_log[first + 1 :] if f[2])
-        self.on_gui(ctx, lambda: app.doc.edit(app.params.replace(sigma=sigma0), final=False))
+        self.on_gui(
+            ctx, lambda: app.session.doc.edit(app.session.params.replace(sigma=sigma0), final=False)
+        )
         self.settle(ctx)
 
     def _drag(self, ctx, start: tuple[float, float], step: tuple[float, float], n: int = 60):
@@ -538,7 +548,7 @@ class Script:
         y = (r.min.y + r.max.y) / 2
         x0 = r.min.x + (r.max.x - r.min.x) * 0.15
         slider = self._drag(ctx, (x0, y), (2, 0))
-        self.on_gui(ctx, lambda: app.doc.edit(app.doc.saved, final=True))
+        self.on_gui(ctx, lambda: app.session.doc.edit(app.session.doc.saved, final=True))
         self.settle(ctx)
         slider_each_frame = self._drag_each_frame(ctx, (x0, y), (2, 0))
         box = ctx.item_info("//Views").rect_full
@@ -546,13 +556,16 @@ class Script:
         orbit = self._drag(ctx, centre, (3, 0))
         # The test engine moves its mouse every other frame; a hand on a mouse moves it every
         # frame. The same drags with one change per frame:
-        sigma0 = app.params.sigma
+        sigma0 = app.session.params.sigma
         sigma_each_frame = self._each_frame(
-            ctx, lambda i: app.edit(app.params.replace(sigma=sigma0 * (1 + 0.02 * i)), False)
+            ctx,
+            lambda i: app.session.edit(
+                app.session.params.replace(sigma=sigma0 * (1 + 0.02 * i)), False
+            ),
         )
-        orbit_each_frame = self._each_frame(ctx, lambda i: app.orbit.orbit(3, 0))
+        orbit_each_frame = self._each_frame(ctx, lambda i: app.session.orbit.orbit(3, 0))
         t0 = time.time()
-        while app.renderer.neighbours_pending() and time.time() - t0 < 30:
+        while app.session.renderer.neighbours_pending() and time.time() - t0 < 30:
             ctx.yield_()  # the idle warm-up of neighbour shader variants, then measure idle
         t0 = time.time()
         idle_first = len(app.frame_log)
@@ -560,9 +573,9 @@ class Script:
             ctx.yield_()
         idle = [f[0] for f in app.frame_log[idle_first:] if not f[2]]
         self.results["bench"] = {
-            "size": list(app.renderer.size),
+            "size": list(app.session.renderer.size),
             "window": list(app.args.window),
-            "preview_size": list(app.renderer.preview_size()),
+            "preview_size": list(app.session.renderer.preview_size()),
             "slider_drag": slider,
             "slider_drag_one_move_per_frame": slider_each_frame,
             "camera_drag": orbit,
@@ -573,8 +586,8 @@ class Script:
             "idle_fps": 1e3 / float(np.median(idle)) if idle else None,
         }
         # Back to the CLI's parameters and camera for the rest of the run.
-        self.on_gui(ctx, lambda: app.doc.edit(app.doc.saved, final=True))
-        self.on_gui(ctx, app.use_start_camera)
+        self.on_gui(ctx, lambda: app.session.doc.edit(app.session.doc.saved, final=True))
+        self.on_gui(ctx, app.session.use_start_camera)
         self.settle(ctx)
 
 

@@ -15,5 +15,7 @@ own tests. The modules, GUI-free ones first:
   :mod:`~app.gui.decomposition_panel`, :mod:`~app.gui.motion_panel`, :mod:`~app.gui.messages`
   (log, error banner), :mod:`~app.gui.views_panel` (toolbar, status), :mod:`~app.gui.dialogs`
   (confirmations, path dialogs, the panels' state), :mod:`~app.gui.style`
+- :mod:`app.gui.session`   the document: scene, camera, parameters, the renderer, and the
+  actions on them (open, load, save, export, workspace)
 - :mod:`app.gui.studio`    the runner wiring (imgui-bundle + moderngl), ``--screenshot``
 """

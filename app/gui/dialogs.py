@@ -56,7 +56,7 @@ class UiState:
 
 
 def default_preset_path(app) -> str:
-    return str(app.doc.path or (PRESET_DIR / "my_preset.json"))
+    return str(app.session.doc.path or (PRESET_DIR / "my_preset.json"))
 
 
 def draw(app) -> None:
@@ -78,7 +78,7 @@ def draw(app) -> None:
             if imgui.button("Save the preset first###confirm_save"):
                 ui.confirm = None
                 imgui.close_current_popup()
-                if app.save_preset():
+                if app.session.save_preset():
                     c.action()
         imgui.same_line()
         if imgui.button("Cancel###confirm_cancel"):
@@ -154,14 +154,16 @@ def _path_chosen(app, kind: str, path: str) -> None:
         return
     p = Path(path).expanduser()
     if kind == "open_scene":
-        app.open_scene(p)
+        app.session.open_scene(p)
     elif kind == "open_preset":
-        app.guarded(lambda: app.load_preset(p), f"Load {p.name}")
+        app.session.guarded(lambda: app.session.load_preset(p), f"Load {p.name}")
     elif kind in ("save_as", "export"):
         action = (
-            (lambda: app.save_preset(p)) if kind == "save_as" else (lambda: app.export_engine(p))
+            (lambda: app.session.save_preset(p))
+            if kind == "save_as"
+            else (lambda: app.session.export_engine(p))
         )
-        if p.exists() and p != app.doc.path:
+        if p.exists() and p != app.session.doc.path:
             app.ui.confirm = Confirm(
                 f"{p} exists and is not the preset being edited. Replace it?\n"
                 f"(the old file is kept as a numbered backup, {p.name}.N.bak)",
@@ -172,6 +174,6 @@ def _path_chosen(app, kind: str, path: str) -> None:
         else:
             action()
     elif kind == "load_workspace":
-        app.guarded(lambda: app.load_workspace(p), f"Load workspace {p.name}")
+        app.session.guarded(lambda: app.session.load_workspace(p), f"Load workspace {p.name}")
     elif kind == "save_workspace":
-        app.save_workspace(p)
+        app.session.save_workspace(p)

@@ -23,13 +23,13 @@ def shortcuts(app) -> None:
         return imgui.is_key_pressed(key, False)
 
     if ctrl and pressed(imgui.Key.z):
-        app.redo() if shift else app.undo()
+        app.session.redo() if shift else app.session.undo()
     elif ctrl and pressed(imgui.Key.y):
-        app.redo()
+        app.session.redo()
     elif ctrl and pressed(imgui.Key.s):
-        app.ui.ask_path("save_as", default_preset_path(app)) if shift else app.save_preset()
+        app.ui.ask_path("save_as", default_preset_path(app)) if shift else app.session.save_preset()
     elif ctrl and pressed(imgui.Key.o):
-        app.ui.ask_path("open_scene", str(app.scene_path))
+        app.ui.ask_path("open_scene", str(app.session.scene_path))
     elif ctrl and pressed(imgui.Key.p):
         app.ui.ask_path("open_preset", default_preset_path(app))
     elif pressed(imgui.Key.f5):
@@ -45,23 +45,23 @@ def main_menu(app) -> float:
     ui = app.ui
     if imgui.begin_menu("File"):
         if imgui.menu_item_simple("Open scene…", "Ctrl+O"):
-            ui.ask_path("open_scene", str(app.scene_path))
+            ui.ask_path("open_scene", str(app.session.scene_path))
         if imgui.begin_menu("Sample scenes"):
             for path in store.known_scenes():
                 if imgui.menu_item_simple(
                     path.parent.name if path.parent.name != "assets" else path.stem
                 ):
-                    app.open_scene(path)
+                    app.session.open_scene(path)
             imgui.end_menu()
         imgui.separator()
         if imgui.menu_item_simple("Open preset…", "Ctrl+P"):
             ui.ask_path("open_preset", default_preset_path(app))
         if imgui.menu_item_simple("Save preset", "Ctrl+S"):
-            app.save_preset()
+            app.session.save_preset()
         if imgui.menu_item_simple("Save preset as…", "Ctrl+Shift+S"):
             ui.ask_path("save_as", default_preset_path(app))
         if imgui.menu_item_simple("Export for the engine…"):
-            stem = app.doc.path.stem if app.doc.path else "preset"
+            stem = app.session.doc.path.stem if app.session.doc.path else "preset"
             ui.ask_path("export", str(Path(stem + ".engine.json").resolve()))
         imgui.separator()
         if imgui.menu_item_simple("Load workspace…"):
@@ -78,15 +78,15 @@ def main_menu(app) -> float:
             app.quit()
         imgui.end_menu()
     if imgui.begin_menu("Edit"):
-        if imgui.menu_item_simple("Undo", "Ctrl+Z", False, app.doc.can_undo()):
-            app.undo()
-        if imgui.menu_item_simple("Redo", "Ctrl+Y", False, app.doc.can_redo()):
-            app.redo()
+        if imgui.menu_item_simple("Undo", "Ctrl+Z", False, app.session.doc.can_undo()):
+            app.session.undo()
+        if imgui.menu_item_simple("Redo", "Ctrl+Y", False, app.session.doc.can_redo()):
+            app.session.redo()
         imgui.separator()
         if imgui.menu_item_simple("r, σ, ε from the scene's size"):
-            app.scene_defaults_rse()
+            app.session.scene_defaults_rse()
         if imgui.menu_item_simple("Reset every parameter"):
-            app.reset_params()
+            app.session.reset_params()
         imgui.end_menu()
     if imgui.begin_menu("View"):
         st = app.viewer.state
@@ -105,26 +105,31 @@ def main_menu(app) -> float:
             imgui.end_menu()
         if imgui.begin_menu("Render size"):
             for s in RENDER_SIZES:
-                if imgui.menu_item_simple(f"{s[0]}×{s[1]}", "", tuple(app.renderer.size) == s):
-                    app.set_render_size(s)
+                if imgui.menu_item_simple(
+                    f"{s[0]}×{s[1]}", "", tuple(app.session.renderer.size) == s
+                ):
+                    app.session.set_render_size(s)
             imgui.end_menu()
         imgui.end_menu()
     if imgui.begin_menu("Camera"):
         if imgui.menu_item_simple("Reset to fit the scene", "F"):
-            app.reset_camera()
+            app.session.reset_camera()
         if imgui.menu_item_simple("Start camera"):
-            app.use_start_camera()
-        if app.scene.cameras:
+            app.session.use_start_camera()
+        if app.session.scene.cameras:
             imgui.separator_text("Cameras in the file")
-            ids = app.scene.camera_ids or range(len(app.scene.cameras))  # the glTF index
-            for i, (ci, cam) in enumerate(zip(ids, app.scene.cameras, strict=True)):
+            ids = app.session.scene.camera_ids or range(
+                len(app.session.scene.cameras)
+            )  # the glTF index
+            for i, (ci, cam) in enumerate(zip(ids, app.session.scene.cameras, strict=True)):
                 if imgui.menu_item_simple(f"{ci}: {cam.name or 'camera'}##cam{i}"):
-                    app.use_file_camera(i)
+                    app.session.use_file_camera(i)
         imgui.separator()
         imgui.text_disabled("Left-drag orbit · right-drag pan · wheel dolly")
         imgui.text_disabled("W A S D fly · Q E down/up · Shift faster")
         imgui.text_disabled("Ctrl+wheel pixel zoom · middle-drag moves the zoom")
         imgui.end_menu()
-    imgui.text_disabled(f"   {app.scene_path.name if app.scene_path else ''}  ·  {app.doc.title}")
+    s = app.session
+    imgui.text_disabled(f"   {s.scene_path.name if s.scene_path else ''}  ·  {s.doc.title}")
     imgui.end_main_menu_bar()
     return h

@@ -67,8 +67,8 @@ def draw(app):
         0,
         imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse,
     )
-    r = app.renderer
-    p = app.params
+    r = app.session.renderer
+    p = app.session.params
     lod = (p.samples_per_band, p.max_bands, p.lod, p.s)
     inp = app.viewer.draw(r.textures, r.pixel, lod)
     imgui.end_child()

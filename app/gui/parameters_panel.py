@@ -27,7 +27,7 @@ CHANGED = (1.0, 0.82, 0.35, 1.0)
 
 
 def preset_header(app) -> None:
-    doc = app.doc
+    doc = app.session.doc
     imgui.text("Preset:")
     imgui.same_line()
     if doc.dirty:
@@ -38,16 +38,16 @@ def preset_header(app) -> None:
         imgui.text(doc.title)
     imgui.begin_disabled(not doc.can_undo())
     if imgui.button("Undo"):
-        app.undo()
+        app.session.undo()
     imgui.end_disabled()
     imgui.same_line()
     imgui.begin_disabled(not doc.can_redo())
     if imgui.button("Redo"):
-        app.redo()
+        app.session.redo()
     imgui.end_disabled()
     imgui.same_line()
     if imgui.button("Save"):
-        app.save_preset()
+        app.session.save_preset()
     imgui.same_line()
     if imgui.button("Save as…"):
         app.ui.ask_path("save_as", default_preset_path(app))
@@ -71,7 +71,7 @@ def draw(app) -> None:
             _param_widget(app, p)
         if group == "artist":
             if imgui.small_button("r, σ, ε from the scene"):
-                app.scene_defaults_rse()
+                app.session.scene_defaults_rse()
             if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
                 imgui.set_tooltip(
                     "r = 3 % of the scene's bounding-box diagonal; σ and ε scaled with r "
@@ -88,10 +88,10 @@ def _fmt(v) -> str:
 
 
 def _param_widget(app, p: Param) -> None:
-    params = app.params
+    params = app.session.params
     v = params[p.name]
-    default = param_ui.default_for(p, app.sd)
-    changed = v != app.doc.saved[p.name]
+    default = param_ui.default_for(p, app.session.sd)
+    changed = v != app.session.doc.saved[p.name]
     text = param_ui.label(p) + param_ui.widget_id(p)
     imgui.set_next_item_width(SLIDER_W)
     if changed:
@@ -132,15 +132,15 @@ def _param_widget(app, p: Param) -> None:
             app.ui.param_error = (p.name, str(exc))
         else:
             app.ui.param_error = None
-            app.edit(new, final=not active)
+            app.session.edit(new, final=not active)
     if imgui.is_item_deactivated_after_edit():
-        app.doc.commit()
+        app.session.doc.commit()
     if not active and imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
-        imgui.set_tooltip(param_ui.tooltip(p, app.sd))
+        imgui.set_tooltip(param_ui.tooltip(p, app.session.sd))
     if imgui.begin_popup_context_item(f"menu_{p.name}"):
         if imgui.menu_item_simple(f"Reset {p.symbol} to the default ({_fmt(default)})"):
             _set(app, p, default)
-        saved = app.doc.saved[p.name]
+        saved = app.session.doc.saved[p.name]
         if imgui.menu_item_simple(f"Revert {p.symbol} to the saved value ({_fmt(saved)})"):
             _set(app, p, saved)
         imgui.end_popup()
@@ -152,6 +152,6 @@ def _param_widget(app, p: Param) -> None:
 
 def _set(app, p: Param, value) -> None:
     try:
-        app.edit(app.params.replace(**{p.name: value}), final=True)
+        app.session.edit(app.session.params.replace(**{p.name: value}), final=True)
     except ParamError as exc:
         app.ui.param_error = (p.name, str(exc))

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import math
 import os
 import sys
 import threading
@@ -35,16 +34,14 @@ from imgui_bundle import hello_imgui, imgui, immapp  # isort: skip
 import moderngl
 import numpy as np
 
-from app import DEFAULT_SCENE, PRESET_DIR
+from app import DEFAULT_SCENE
 from app.algorithms import PRIMARY
-from app.camera import fit_to_bounds
 from app.frontend import UsageError, resolve_camera, resolve_params
 from app.gui import decomposition, dialogs, live_reference, motion_view, panels, store
-from app.gui.document import Document
-from app.gui.orbit import Orbit
-from app.gui.renderer import Renderer, algos_for
-from app.gui.viewer import Viewer, ViewerState
-from app.params import ParamError, Params, over, scene_defaults, with_r
+from app.gui.renderer import algos_for
+from app.gui.session import Session
+from app.gui.viewer import Viewer
+from app.params import ParamError, Params, scene_defaults
 from app.scene import SceneError, load_scene
 
 WINDOW_TITLE = "Alchemy AO Studio"
@@ -61,7 +58,6 @@ FALLBACK_FONTS = (
     Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"),
     Path("/usr/share/fonts/TTF/DejaVuSans.ttf"),
 )
-SCENE_EXTS = (".gltf", ".glb")
 SCREENSHOT_TIMEOUT_S = 120.0
 FPS_WINDOW_S = 1.0
 BACKGROUND = (0.059, 0.059, 0.067, 1.0)  # the window's clear colour = ImGui's dark WindowBg
@@ -75,13 +71,6 @@ class Studio:
         self.testing = testing
         self.native_dialogs = not testing and os.environ.get("AOSTUDIO_NATIVE_DIALOGS") != "0"
         self.ctx: moderngl.Context | None = None
-        self.scene = None
-        self.scene_path: Path | None = None
-        self.sd: dict = {}
-        self.renderer: Renderer | None = None
-        self.doc: Document | None = None
-        self.orbit: Orbit | None = None
-        self.start_camera = None
         self.viewer = Viewer()
         self.live = live_reference.LiveReference()
         # The "Where the error comes from" panel: its model, whether it is open (the panel
@@ -111,6 +100,8 @@ class Studio:
         self._calls: list[tuple[Callable, threading.Event, list]] = []
         self._calls_lock = threading.Lock()
         self.ui = dialogs.UiState()
+        # The document (scene, camera, parameters, renderer) and the actions on it.
+        self.session = Session(self.ui, self.viewer, self.say, self.error)
         self._drop_cb = None
         self.exit_code = 0
 
@@ -241,7 +232,7 @@ class Studio:
                 self.error(f"{exc}; showing the default scene instead")
             path = DEFAULT_SCENE
             scene = load_scene(path)
-        self.sd = scene_defaults(scene.diagonal)
+        self.session.sd = scene_defaults(scene.diagonal)
         # The CLI's own resolution: table defaults < scene r, σ, ε < preset < --set.
         try:
             params = resolve_params(scene, args.preset, args.set, say=self.say)
@@ -251,7 +242,7 @@ class Studio:
                 self._scripted_failure(str(exc))
             else:
                 self.error(f"{exc}; starting from the scene's defaults")
-            params, preset = Params(self.sd), None
+            params, preset = Params(self.session.sd), None
         try:
             camera = resolve_camera(
                 scene, tuple(args.size), args.camera, args.look_from, args.look_at, args.fov
@@ -262,19 +253,7 @@ class Studio:
             else:
                 self.error(f"{exc}; using the scene's default camera")
             camera = scene.default_camera(args.size[0] / args.size[1])
-        self._set_scene(scene, path, camera)
-        self.renderer = Renderer(self.ctx, scene, tuple(args.size), params)
-        self.doc = Document(params, path=Path(preset) if preset else None)
-
-    def _set_scene(self, scene, path: Path, camera) -> None:
-        self.scene = scene
-        self.scene_path = path
-        self.sd = scene_defaults(scene.diagonal)
-        self.start_camera = camera
-        self.orbit = Orbit.from_camera(camera, scene.bounds)
-        self.say(
-            f"scene {path.name}: {scene.triangle_count} triangles, {len(scene.cameras)} cameras"
-        )
+        self.session.start(self.ctx, scene, path, camera, args.size, params, preset)
 
     def _install_drop(self) -> None:
         """Drag and drop of .gltf/.glb (open) and .json (load preset) onto the window."""
@@ -286,7 +265,7 @@ class Studio:
             if not lib or getattr(glfw.library.glfw, "_name", "") != lib:
                 self.say("drag and drop is off: pip's glfw is not imgui-bundle's libglfw")
                 return
-            self._drop_cb = lambda _window, paths: self.call_soon(self.on_drop, list(paths))
+            self._drop_cb = lambda _window, paths: self.call_soon(self.session.on_drop, list(paths))
             self._glfw_window = glfw_utils.glfw_window_hello_imgui()
             glfw.set_drop_callback(self._glfw_window, self._drop_cb)
         except Exception as exc:  # no glfw window (another backend): no drag and drop
@@ -311,13 +290,6 @@ class Studio:
                 ev.set()
 
     # -- the frame -----------------------------------------------------------------------
-    @property
-    def params(self) -> Params:
-        return self.doc.params
-
-    def camera(self):
-        return self.orbit.camera()
-
     def _frame(self) -> None:
         now = time.perf_counter()
         if self._last_frame:
@@ -335,20 +307,27 @@ class Studio:
         self._run_calls()
         self._did = ""
         t_render = time.perf_counter()
-        if self.renderer is not None:
+        if self.session.renderer is not None:
             st = self.viewer.state
             views = st.primary() if self.interacting else st.visible()
-            self._did = self.renderer.update(
-                self.camera(), self.params, views, self.interacting, algos_for(st.primary())
+            self._did = self.session.renderer.update(
+                self.session.camera(),
+                self.session.params,
+                views,
+                self.interacting,
+                algos_for(st.primary()),
             )
             if self._did:
-                st = self.renderer.stats
-                times = {**st.times_ms, "composite": self.renderer.update_composite_ms}
+                st = self.session.renderer.stats
+                times = {**st.times_ms, "composite": self.session.renderer.update_composite_ms}
                 self.pass_history.append((self._did, times, st.total_ms, st.size))
-            if self.renderer.error and self.renderer.error != self.ui.last_render_error:
-                self.ui.last_render_error = self.renderer.error
-                self.error(self.renderer.error)
-            elif not self.renderer.error:
+            if (
+                self.session.renderer.error
+                and self.session.renderer.error != self.ui.last_render_error
+            ):
+                self.ui.last_render_error = self.session.renderer.error
+                self.error(self.session.renderer.error)
+            elif not self.session.renderer.error:
                 self.ui.last_render_error = None
             self._reference_frame()
             self._decomposition_frame()
@@ -359,18 +338,20 @@ class Studio:
             self._apply_input(inp)
         self.interacting = imgui.is_any_item_active() or (inp is not None and inp.active)
         t_warm = time.perf_counter()
-        if self.renderer is not None and not self.interacting and not self._did:
-            self.renderer.warm_step(self.camera())
+        if self.session.renderer is not None and not self.interacting and not self._did:
+            self.session.renderer.warm_step(self.session.camera())
         t_end = time.perf_counter()
         # Where the frame's CPU time went (ms); ImGui's own drawing and the swap come after.
         self.frame_parts = {
             "render": (t_ui - t_render) * 1e3,
-            "composite": self.renderer.update_composite_ms if self.renderer is not None else 0.0,
+            "composite": self.session.renderer.update_composite_ms
+            if self.session.renderer is not None
+            else 0.0,
             "ui": (t_warm - t_ui) * 1e3,
             "warm": (t_end - t_warm) * 1e3,
         }
-        if self.renderer is not None and (
-            not self.renderer.settled
+        if self.session.renderer is not None and (
+            not self.session.renderer.settled
             or self.live.running
             or self.decomposition.busy
             or self.motion.busy
@@ -384,9 +365,9 @@ class Studio:
 
     def _update_title(self) -> None:
         """The OS window title carries the scene, the preset and its dirty marker."""
-        if self._glfw_window is None or self.doc is None:
+        if self._glfw_window is None or self.session.doc is None:
             return
-        title = f"{self.doc.title} · {self.scene_path.name} · {WINDOW_TITLE}"
+        title = f"{self.session.doc.title} · {self.session.scene_path.name} · {WINDOW_TITLE}"
         if title != self._title:
             import glfw
 
@@ -398,7 +379,7 @@ class Studio:
 
     def _reference_frame(self) -> None:
         """Keep the live reference and its error map in step with the frame on screen."""
-        live, r, v = self.live, self.renderer, self.viewer
+        live, r, v = self.live, self.session.renderer, self.viewer
         wanted = {"reference", "error"} & set(self.viewer.state.visible())
         if not wanted and not self.decomposition_open:  # the panel needs the reference too
             if live.key is not None:
@@ -412,7 +393,7 @@ class Studio:
             return  # restart once the new frame is on screen at full resolution
         key = self._reference_key()
         if key != live.key:
-            live.start(key, self.scene, r.full)
+            live.start(key, self.session.scene, r.full)
             for view in ("reference", "error"):
                 r.drop(view)
             self._ref_shown = None
@@ -445,18 +426,31 @@ class Studio:
 
     def _reference_key(self) -> tuple:
         """What the live reference of the frame on screen depends on (a change restarts it)."""
-        p, r = self.renderer.good_params, self.renderer
-        return (self.camera(), p.r, p.normals, p.depth, p.guard_band, r.size, id(self.scene))
+        p, r = self.session.renderer.good_params, self.session.renderer
+        return (
+            self.session.camera(),
+            p.r,
+            p.normals,
+            p.depth,
+            p.guard_band,
+            r.size,
+            id(self.session.scene),
+        )
 
     def _decomposition_frame(self) -> None:
         """Step the error decomposition of the frame on screen while its panel is open: GL
         work here (at most one converged-estimate rotation a frame), traces in its thread."""
-        d, r = self.decomposition, self.renderer
+        d, r = self.decomposition, self.session.renderer
         if not self.decomposition_open:
             d.suspend()
             return
         req = decomposition.Request(
-            self._reference_key(), self.scene, self.camera(), r.good_params, r.size, d.algos
+            self._reference_key(),
+            self.session.scene,
+            self.session.camera(),
+            r.good_params,
+            r.size,
+            d.algos,
         )
         go = r.settled and not self.interacting and self.live.key == req.ref_key
         d.update(req, self.live.snapshot(), self.ctx, r.programs, go=go)
@@ -469,14 +463,14 @@ class Studio:
     def _motion_frame(self) -> None:
         """Play the In motion path while its section is open: one frame of it per GUI frame
         (app/gui/motion_view.py), at the live parameters from the camera on screen."""
-        m, r = self.motion, self.renderer
+        m, r = self.motion, self.session.renderer
         if not self.motion_open:
             m.pause()
             return
         extra = self.ui.extra
         req = motion_view.Request(
-            self.scene,
-            self.camera(),
+            self.session.scene,
+            self.session.camera(),
             r.good_params,
             r.size,
             extra.get("motion_path", motion_view.DEFAULT_PATH),
@@ -497,10 +491,10 @@ class Studio:
 
         if self.accuracy_key != key:
             self.accuracy_key, self.accuracy_points = key, {}
-        t = self.renderer.full_times_ms
+        t = self.session.renderer.full_times_ms
         me = PRIMARY.name  # the live reference is its truth
         ms = t.get(f"{me}.ao", 0.0) + t.get(f"{me}.filter", 0.0)
-        p = self.renderer.good_params
+        p = self.session.renderer.good_params
         pkey = p
         prev = self.accuracy_points.get(pkey)
         if prev is not None and prev[0] > 0:
@@ -512,9 +506,9 @@ class Studio:
     accuracy_points: dict = {}
 
     def _apply_input(self, inp) -> None:
-        o = self.orbit
+        o = self.session.orbit
         if inp.reset:
-            self.reset_camera()
+            self.session.reset_camera()
             return
         if inp.pick:
             self.viewer.state.main = inp.pick
@@ -551,230 +545,25 @@ class Studio:
         }
 
     # -- actions the panels call ---------------------------------------------------------
-    def edit(self, params: Params, final: bool = True) -> None:
-        # An edit of r moves σ, ε, vo_R and hbao_R where they still follow it (app.params.over).
-        changed = {k: v for k, v in params.items() if v != self.params[k]}
-        self.doc.edit(over(self.params, changed) if "r" in changed else params, final)
-
-    def undo(self) -> None:
-        if not self.doc.undo():
-            self.say("nothing to undo")
-
-    def redo(self) -> None:
-        if not self.doc.redo():
-            self.say("nothing to redo")
-
-    def reset_params(self) -> None:
-        self.doc.edit(Params(self.sd), final=True)
-        self.say("every parameter back to its default (undo with Ctrl+Z)")
-
-    def scene_defaults_rse(self) -> None:
-        self.doc.edit(self.params.replace(**self.sd), final=True)
-        self.say("r, σ, ε set from the scene's size")
-
-    def reset_camera(self) -> None:
-        w, h = self.renderer.size
-        cam = fit_to_bounds(self.scene.bounds, self.orbit.fov_y, w / h)
-        self.orbit = Orbit.from_camera(cam, self.scene.bounds)
-
-    def use_file_camera(self, i: int) -> None:
-        self.orbit = Orbit.from_camera(self.scene.cameras[i], self.scene.bounds)
-
-    def use_start_camera(self) -> None:
-        self.orbit = Orbit.from_camera(self.start_camera, self.scene.bounds)
-
-    def set_render_size(self, size: tuple[int, int]) -> None:
-        try:
-            self.renderer.resize(size)
-        except ValueError as exc:
-            self.error(str(exc))
-
     def reload_shaders(self) -> None:
-        self.renderer.reload_shaders()
-        if self.renderer.error:
-            self.error(self.renderer.error)
+        self.session.renderer.reload_shaders()
+        if self.session.renderer.error:
+            self.error(self.session.renderer.error)
         else:
             self.say("shaders reloaded from disk")
-
-    def guarded(self, action: Callable[[], None], what: str) -> None:
-        """Run ``action`` now if nothing is unsaved, else after the artist confirms."""
-        if self.doc.dirty:
-            self.ui.confirm = dialogs.Confirm(
-                f"The parameters have unsaved changes ({', '.join(self.doc.changed_names())}).\n"
-                f"{what} anyway?",
-                action,
-            )
-        else:
-            action()
-
-    def open_scene(self, path: str | Path) -> bool:
-        """Load a glTF; on failure keep the current scene and say why."""
-        path = Path(path)
-        try:
-            scene = load_scene(path)
-        except SceneError as exc:
-            self.error(f"{exc} (the current scene stays)")
-            return False
-        except Exception as exc:  # trimesh raises what it likes on broken files
-            self.error(f"{path}: cannot load the scene ({type(exc).__name__}: {exc})")
-            return False
-        # An r still at the old scene's default follows the new scene, and with it whatever
-        # still follows r (app.params.over); an edited r stays, and so does what was edited.
-        params = self.params
-        if math.isclose(params.r, self.sd.get("r", math.nan), rel_tol=1e-9):
-            params = with_r(params, scene_defaults(scene.diagonal)["r"])
-        try:
-            renderer = Renderer(self.ctx, scene, self.renderer.size, params)
-        except Exception as exc:
-            self.error(f"{path}: cannot upload the scene ({exc})")
-            return False
-        self.renderer.release()
-        self.renderer = renderer
-        self._set_scene(
-            scene, path, scene.default_camera(self.renderer.size[0] / self.renderer.size[1])
-        )
-        if params != self.params:
-            self.doc.edit(params, final=True)
-        return True
-
-    def preset_base(self) -> dict:
-        """What a preset's missing fields keep: the scene's r, σ, ε, the table's defaults and
-        the current tool state (albedo, VO, HBAO: never in a preset)."""
-        base = dict(Params(self.sd))
-        base.update({n: self.params[n] for n in store.TOOL_STATE})
-        return base
-
-    def load_preset(self, path: str | Path) -> bool:
-        """Load a preset; on failure keep the current parameters and show the file, the
-        field and the fix."""
-        path = Path(path)
-        try:
-            params, preset = store.load_preset(path, self.preset_base(), say=self.say)
-        except store.StoreError as exc:
-            self.error(f"{exc} (the previous parameters stay)")
-            return False
-        self.doc.loaded(params, path)
-        self.preset_meta = preset
-        self.say(f"preset {path} loaded")
-        return True
-
-    preset_meta = None
-
-    def _saving(self, what: str, write: Callable[[bool], Path], done: Callable[[Path], None]):
-        """Write; a file another program wrote is replaced only after the artist agrees."""
-        try:
-            out = write(False)
-        except store.NotOurs as exc:
-
-            def forced() -> None:
-                try:
-                    done(write(True))
-                except store.StoreError as exc2:
-                    self.error(str(exc2))
-
-            self.ui.confirm = dialogs.Confirm(
-                f"{exc}\nReplace it? (the old file is kept as a numbered backup NAME.N.bak)",
-                forced,
-                yes="Replace it",
-                offer_save=False,
-            )
-            return False
-        except store.StoreError as exc:
-            self.error(f"{what}: {exc}")
-            return False
-        done(out)
-        return True
-
-    def save_preset(self, path: str | Path | None = None) -> bool:
-        path = Path(path) if path else self.doc.path
-        if path is None:
-            self.ui.ask_path("save_as", str(PRESET_DIR / "my_preset.json"))
-            return False
-        params = self.params
-
-        def done(out: Path) -> None:
-            if self.params == params:  # (not edited while a confirmation was open)
-                self.doc.saved_as(out)
-            self.say(f"preset saved to {out}")
-
-        return self._saving(
-            "save preset",
-            lambda force: store.save_preset(params, path, force, like=self.preset_meta),
-            done,
-        )
-
-    def export_engine(self, path: str | Path) -> bool:
-        params = self.params
-        return self._saving(
-            "export",
-            lambda force: store.export_engine(params, path, force),
-            lambda out: self.say(f"engine preset exported to {out}"),
-        )
-
-    def save_workspace(self, path: str | Path) -> bool:
-        path = Path(path)
-        st = self.viewer.state
-
-        def write(force: bool) -> Path:
-            return store.save_workspace(
-                path,
-                params=self.params,
-                scene=self.scene_path,
-                camera=self.camera(),
-                size=self.renderer.size,
-                preset_file=self.doc.path,
-                gui={"views": st.to_json()},
-                force=force,
-            )
-
-        def done(out: Path) -> None:
-            self.ui.workspace_path = str(out)
-            self.say(f"workspace saved to {out}")
-
-        return self._saving("save workspace", write, done)
-
-    def load_workspace(self, path: str | Path) -> bool:
-        """Scene, render size, camera, parameters and views of a saved session."""
-        try:
-            ws = store.load_workspace(path)
-            views = ViewerState.from_json(dict(ws.gui).get("views", {}))
-        except (store.StoreError, TypeError, ValueError) as exc:
-            self.error(f"{path}: not a usable workspace ({exc})")
-            return False
-        if ws.scene and Path(ws.scene).resolve() != Path(self.scene_path).resolve():
-            if not self.open_scene(ws.scene):
-                return False
-        self.set_render_size(ws.size)
-        self.doc.loaded(ws.params, ws.preset_file)
-        if ws.camera is not None:
-            self.orbit = Orbit.from_camera(ws.camera, self.scene.bounds)
-        self.viewer.state = views
-        self.ui.workspace_path = str(path)
-        self.say(f"workspace {path} loaded")
-        return True
-
-    def on_drop(self, paths: list[str]) -> None:
-        for p in paths:
-            ext = Path(p).suffix.lower()
-            if ext in SCENE_EXTS:
-                self.open_scene(p)
-            elif ext == ".json":
-                self.guarded(lambda p=p: self.load_preset(p), f"Load {Path(p).name}")
-            else:
-                self.error(f"{p}: drop a .gltf/.glb scene or a .json preset")
 
     def request_screenshot(self, path: str | Path) -> None:
         self._screenshot_request = Path(path)
 
     def quit(self) -> None:
-        self.guarded(self._exit_now, "Quit")
+        self.session.guarded(self._exit_now, "Quit")
 
     def _exit_now(self) -> None:
         hello_imgui.get_runner_params().app_shall_exit = True
 
     def _confirm_exit(self) -> bool:
         # Called before NewFrame: no ImGui here. Ask in a modal when something is unsaved.
-        if self.doc is not None and self.doc.dirty and not self.testing:
+        if self.session.doc is not None and self.session.doc.dirty and not self.testing:
             self.call_soon(self.quit)
             return False
         return True
@@ -785,7 +574,7 @@ class Studio:
             return
         if self._no_screenshot:
             return
-        r = self.renderer
+        r = self.session.renderer
         if r is not None and r.settled and not self.interacting:
             self._settled_frames += 1
         else:
@@ -842,9 +631,7 @@ class Studio:
         self.live.stop()
         self.decomposition.release()
         self.motion.release()
-        if self.renderer is not None:
-            self.renderer.release()
-            self.renderer = None
+        self.session.release()
 
 
 def run(args: argparse.Namespace) -> int:

@@ -37,7 +37,7 @@ def composite_share(frames) -> float | None:
 def draw(app) -> None:
     if not imgui.collapsing_header("Timings###timings", imgui.TreeNodeFlags_.default_open):
         return
-    r = app.renderer
+    r = app.session.renderer
     st = r.stats
     imgui.text_wrapped(app.renderer_name)
     imgui.text(
@@ -113,10 +113,10 @@ def _speed_vs_accuracy(app) -> None:
         xs = np.array([v[0] for _, v in points], dtype=np.float64)
         ys = np.array([v[1] for _, v in points], dtype=np.float64)
         implot.plot_scatter("tried", xs, ys)
-        now = app.accuracy_points.get(app.renderer.good_params)
+        now = app.accuracy_points.get(app.session.renderer.good_params)
         if now is not None:
             implot.plot_scatter("now", np.array([now[0]]), np.array([now[1]]))
         implot.end_plot()
-    now = app.accuracy_points.get(app.renderer.good_params)
+    now = app.accuracy_points.get(app.session.renderer.good_params)
     if now is not None:
         imgui.text_disabled(f"now: {now[2]}: {now[0]:.1f} ms, RMSE {now[1]:.4f} ({now[3]} rays)")

@@ -64,7 +64,7 @@ def toolbar(app) -> None:
 
 
 def status(app) -> None:
-    r = app.renderer
+    r = app.session.renderer
     st = r.stats
     passes = " · ".join(f"{pass_label(k)} {ms:.1f}" for k, ms in st.times_ms.items())
     state = "refining…" if not r.settled else ("interacting" if app.interacting else "still")
