@@ -38,6 +38,25 @@ def tap_offsets(taps: np.ndarray, phi: np.ndarray, r_px: np.ndarray) -> np.ndarr
     return (radius[:, None] * np.stack([dx, dy], 1)).astype(f32)
 
 
+def march_start(position, R, max_radius_px, proj_scale, px_scale):
+    """What hbao.frag and gtao.frag share before their march (app.passes.hbao.march_uniforms
+    on the Python side): pixel columns and rows (h·w,), the (h·w, 4) points, whether each is
+    geometry in front of the camera, and its radius in px r′ = min(proj_scale·R/d, the
+    table's clamp (px at 720p) · px_scale), float32; with the outputs A = 1, spp = 0 and the
+    ambiguity mask, as each pixel starts."""
+    h, w, _ = position.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    xs, ys = xs.ravel(), ys.ravel()
+    P4 = position.reshape(-1, 4)
+    max_px = f32(float(max_radius_px) * px_scale)
+    d = -P4[:, 2]
+    valid = (P4[:, 3] != 0) & (d > 0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        r_px = np.minimum(f32(proj_scale) * f32(R) / d, max_px).astype(f32)
+    outputs = (np.ones(h * w, f32), np.zeros(h * w, f32), np.zeros(h * w, bool))
+    return xs, ys, P4, valid, r_px, outputs
+
+
 def _alchemy_setup(position, params, proj_scale, px_scale):
     """The per-pixel part of alchemy.frag before its taps: (valid, r′, fade, bands, n,
     ambiguous), each (h·w,), GL row order."""

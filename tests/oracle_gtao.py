@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from oracle import AMBIGUOUS_PX, rotation
+from oracle import AMBIGUOUS_PX, march_start, rotation
 
 f32 = np.float32
 PI = f32(3.14159265358979323846)
@@ -53,22 +53,15 @@ def gtao(position: np.ndarray, normal: np.ndarray, params, proj_scale, px_scale=
     """Raw A, taps per pixel and the ambiguity mask of gtao.frag, each (h, w), GL rows.
     ``position``/``normal``: Pipeline.read_gbuffer() in GL rows (the shaders' points)."""
     h, w, _ = position.shape
-    ys, xs = np.mgrid[0:h, 0:w]
-    xs, ys = xs.ravel(), ys.ravel()
-    P4 = position.reshape(-1, 4)
-    A = np.ones(h * w, f32)
-    spp = np.zeros(h * w, f32)
-    ambiguous = np.zeros(h * w, bool)
     R = f32(params["gtao_R"])
+    xs, ys, P4, valid, r_px, (A, spp, ambiguous) = march_start(
+        position, R, params["gtao_max_radius_px"], proj_scale, px_scale
+    )
     f = max(float(params["gtao_falloff"]), 1e-6)
     mul = f32(1.0 / (f * float(params["gtao_R"])))
     tau, contrast = f32(params["gtao_thickness"]), f32(params["gtao_contrast"])
     n_slices, n_steps = params["gtao_slices"], params["gtao_steps"]
-    max_px = f32(float(params["gtao_max_radius_px"]) * px_scale)
-    d = -P4[:, 2]
-    valid = (P4[:, 3] != 0) & (d > 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        r_px = np.minimum(f32(proj_scale) * R / d, max_px).astype(f32)
         steps_f = np.minimum(f32(n_steps), r_px)
         # r′ crosses an integer below N_s: the early-out at 1 or the step count's cut.
         amb_all = valid & (np.abs(r_px - np.round(r_px)) < 1e-4) & (r_px < n_steps + 0.5)

@@ -15,7 +15,7 @@ import numpy as np
 
 from app.passes.vo import disk_samples
 
-from oracle import AMBIGUOUS_PX, position_from_z, rotation
+from oracle import AMBIGUOUS_PX, march_start, position_from_z, rotation
 
 f32 = np.float32
 TWO_PI = f32(6.28318530717958647692)
@@ -192,22 +192,15 @@ def hbao(position: np.ndarray, normal: np.ndarray, params, proj_scale, proj_info
     """Raw A, samples per pixel and the ambiguity mask of hbao.frag, each (h, w), GL rows."""
     h, w, _ = position.shape
     size = (w, h)
-    ys, xs = np.mgrid[0:h, 0:w]
-    xs, ys = xs.ravel(), ys.ravel()
-    P4 = position.reshape(-1, 4)
-    A = np.ones(h * w, f32)
-    spp = np.zeros(h * w, f32)
-    ambiguous = np.zeros(h * w, bool)
     R = f32(params["hbao_R"])
+    xs, ys, P4, valid, r_px, (A, spp, ambiguous) = march_start(
+        position, R, params["hbao_max_radius_px"], proj_scale, px_scale
+    )
     inv_R2 = f32(1.0 / (float(params["hbao_R"]) ** 2))
     n_dir, n_steps = params["hbao_directions"], params["hbao_steps"]
     bias = f32(math.radians(params["hbao_angle_bias"]))
     atten, contrast = f32(params["hbao_attenuation"]), f32(params["hbao_contrast"])
-    max_px = f32(float(params["hbao_max_radius_px"]) * px_scale)
-    d = -P4[:, 2]
-    valid = (P4[:, 3] != 0) & (d > 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        r_px = np.minimum(f32(proj_scale) * R / d, max_px).astype(f32)
         steps = np.minimum(f32(n_steps), r_px)
         # steps crosses an integer (the early-out at 1, or the loop's cut when r′ < N_s).
         amb_all = valid & (np.abs(steps - np.round(steps)) < 1e-4) & (r_px < n_steps + 0.5)

@@ -8,7 +8,6 @@ it unchanged.
 from __future__ import annotations
 
 from app.passes import hbao
-from app.passes.camera_space import pixel_ray
 from app.passes.targets import AOPass
 
 # The falloff range f is at least this (× R) in the shader: f = 0 is a hard edge at R, and
@@ -33,17 +32,12 @@ def uniforms(
     R = float(params["gtao_R"])
     f = max(float(params["gtao_falloff"]), MIN_FALLOFF)
     return {
-        "u_size_px": tuple(size),
-        "u_proj_info": tuple(proj_info),
-        "u_ray": pixel_ray(proj_info, size),
-        "u_proj_scale": float(proj_scale),
-        "u_R": R,
+        **hbao.march_uniforms(
+            R, params["gtao_max_radius_px"], proj_scale, size, proj_info, px_scale, rotation
+        ),
         "u_falloff_mul": 1.0 / (f * R),
         "u_thickness": float(params["gtao_thickness"]),
         "u_contrast": float(params["gtao_contrast"]),
-        "u_max_radius_px": float(params["gtao_max_radius_px"]) * px_scale,
-        "u_rotation": float(rotation),  # φ₀ (rad): a frame's offset (Pipeline.render)
-        "u_no_unroll": 0,  # the loop's bound hidden from the compiler (see the shader)
     }
 
 

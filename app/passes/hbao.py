@@ -30,16 +30,29 @@ def uniforms(
     output height / 720 converts the table's "px at 720p" radius to this frame's pixels."""
     R = float(params["hbao_R"])
     return {
-        "u_size_px": tuple(size),
-        "u_proj_info": tuple(proj_info),
-        "u_ray": pixel_ray(proj_info, size),
-        "u_proj_scale": float(proj_scale),
-        "u_R": R,
+        **march_uniforms(
+            R, params["hbao_max_radius_px"], proj_scale, size, proj_info, px_scale, rotation
+        ),
         "u_inv_R2": 1.0 / (R * R),
         "u_angle_bias_rad": math.radians(params["hbao_angle_bias"]),
         "u_attenuation": float(params["hbao_attenuation"]),
         "u_contrast": float(params["hbao_contrast"]),
-        "u_max_radius_px": float(params["hbao_max_radius_px"]) * px_scale,
+    }
+
+
+def march_uniforms(
+    R: float, max_radius_px, proj_scale: float, size, proj_info, px_scale: float, rotation: float
+) -> dict:
+    """The uniforms of a march in screen space out to the world radius ``R`` (hbao.frag, and
+    gtao.frag, which marches the same way): the frame, its pixel ray and projection, R, the
+    table's radius clamp (px at 720p) in this frame's pixels, the frame's rotation φ₀."""
+    return {
+        "u_size_px": tuple(size),
+        "u_proj_info": tuple(proj_info),
+        "u_ray": pixel_ray(proj_info, size),
+        "u_proj_scale": float(proj_scale),
+        "u_R": float(R),
+        "u_max_radius_px": float(max_radius_px) * px_scale,
         "u_rotation": float(rotation),  # φ₀ (rad): a frame's offset (Pipeline.render)
         "u_no_unroll": 0,  # the loop's bound hidden from the compiler (see the shader)
     }
