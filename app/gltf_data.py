@@ -61,6 +61,20 @@ def _mapped(path: Path, offset: int, length: int | None):
     return memoryview(mm)[offset:end]
 
 
+def glb_bin_chunk(path: Path) -> tuple[int, int] | None:
+    """Where a GLB's BIN chunk starts and the length its header states, from the chunk
+    headers (the file may be shorter); None when the file has no BIN chunk after its JSON."""
+    with open(path, "rb") as f:
+        head = f.read(20)
+        json_len = struct.unpack_from("<I", head, 12)[0]
+        f.seek(20 + json_len)
+        chunk = f.read(8)
+    if len(chunk) < 8:
+        return None
+    length, kind = struct.unpack("<2I", chunk)
+    return (28 + json_len, length) if kind == _CHUNK_BIN else None
+
+
 class GltfData:
     """Lazy, cached access to the binary data of one parsed glTF."""
 
@@ -96,15 +110,8 @@ class GltfData:
         return self._buffers[i]
 
     def _glb_bin(self):
-        with open(self.path, "rb") as f:
-            head = f.read(20)
-            json_len = struct.unpack_from("<I", head, 12)[0]
-            f.seek(20 + json_len)
-            chunk = f.read(8)
-        if len(chunk) < 8:
-            return None
-        length, kind = struct.unpack("<2I", chunk)
-        return _mapped(self.path, 28 + json_len, length) if kind == _CHUNK_BIN else None
+        chunk = glb_bin_chunk(self.path)
+        return None if chunk is None else _mapped(self.path, *chunk)
 
     def view(self, i: int) -> memoryview:
         """The bytes of buffer view ``i`` (meshopt-decoded when it is compressed)."""

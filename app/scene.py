@@ -73,7 +73,7 @@ import numpy as np
 
 from app.camera import Camera, fit_to_bounds
 from app.fileio import InputError, read_limited
-from app.gltf_data import DataError, GltfData, triangles
+from app.gltf_data import DataError, GltfData, glb_bin_chunk, triangles
 
 __all__ = [
     "AlphaMask",
@@ -87,7 +87,6 @@ __all__ = [
 
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
-_CHUNK_BIN = 0x004E4942
 # Bytes per component (componentType) and components per element (type) of an accessor.
 _COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
 _TYPE_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -419,17 +418,11 @@ def _meshopt_fallback(buf) -> bool:
 
 def _glb_bin_length(path: Path) -> int | None:
     """Length of a GLB's BIN chunk (None when it has none), read from the chunk headers."""
-    with open(path, "rb") as f:
-        head = f.read(20)
-        json_len = struct.unpack_from("<I", head, 12)[0]
-        f.seek(20 + json_len)
-        chunk = f.read(8)
-    if len(chunk) < 8:
+    chunk = glb_bin_chunk(path)
+    if chunk is None:
         return None
-    length, kind = struct.unpack("<2I", chunk)
-    if kind != _CHUNK_BIN:
-        return None
-    return max(0, min(length, path.stat().st_size - 28 - json_len))
+    offset, length = chunk
+    return max(0, min(length, path.stat().st_size - offset))
 
 
 def _data_uri_length(uri: str) -> int | None:
