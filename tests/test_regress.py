@@ -61,6 +61,13 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("AOSTUDIO_CACHE", str(tmp_path / "cache"))
 
 
+def check_with_shaders(manifest, base, shaders, out, *options) -> int:
+    """``aostudio regress check`` of ``manifest`` against ``base`` with the shader folder
+    ``shaders``, into ``out``."""
+    args = ["regress", "check", str(manifest), "--baseline", str(base), "--shaders", str(shaders)]
+    return main([*args, "--out", str(out), *options])
+
+
 def test_baseline_is_float_with_provenance(library):
     _, _, base = library
     doc = json.loads((base / "baseline.json").read_text(encoding="utf-8"))
@@ -103,10 +110,7 @@ def test_changed_constant_fails_the_affected_cases_with_its_sign(library, capsys
     shaders = shaders_copy(tmp_path, edit)
     out = tmp_path / "report"
     capsys.readouterr()
-    rc = main(
-        ["regress", "check", str(manifest), "--baseline", str(base), "--shaders", str(shaders)]
-        + ["--out", str(out), "--workers", "1"]
-    )
+    rc = check_with_shaders(manifest, base, shaders, out, "--workers", "1")
     assert rc == 1
     cases = {c["id"]: c for c in report(out)["cases"]}
     printed = capsys.readouterr().out
@@ -132,10 +136,7 @@ def test_shader_that_does_not_compile_is_a_named_failure(library, capsys, tmp_pa
     shaders = shaders_copy(tmp_path, edit)
     out = tmp_path / "report"
     capsys.readouterr()
-    rc = main(
-        ["regress", "check", str(manifest), "--baseline", str(base), "--shaders", str(shaders)]
-        + ["--out", str(out), "--workers", "1"]
-    )
+    rc = check_with_shaders(manifest, base, shaders, out, "--workers", "1")
     assert rc == 1
     doc = report(out)
     printed = capsys.readouterr().out.splitlines()
@@ -163,10 +164,7 @@ def test_two_dask_workers_give_the_same_report(library, tmp_path, cache):
     docs = []
     for workers in ("1", "2"):
         out = tmp_path / f"report{workers}"
-        rc = main(
-            ["regress", "check", str(manifest), "--baseline", str(base), "--shaders", str(shaders)]
-            + ["--out", str(out), "--workers", workers, "--no-cache"]
-        )
+        rc = check_with_shaders(manifest, base, shaders, out, "--workers", workers, "--no-cache")
         assert rc == 1
         docs.append(report(out))
     one, two = docs
