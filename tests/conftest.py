@@ -103,3 +103,20 @@ def helmet_camera(scene):
     c = scene.centre
     cam = Camera(tuple(c + np.array([1.6, 0.9, 2.4])), tuple(c), fov_y=45.0)
     return clip_planes_for(cam, scene.bounds)
+
+
+def helmet_shader_and_oracle(pipe, helmet, algo: str, oracle):
+    """Render ``algo`` on the helmet and compute ``oracle()`` (its numpy oracle's A, spp and
+    ambiguity mask on the same G-buffer): the shader's raw A and spp, the oracle's, and the
+    pixels to compare, GL rows; after checking that the frame makes a real test (helmet in
+    view, real occlusion, few ambiguous pixels)."""
+    pipe.render(helmet_camera(helmet), algos=(algo,))
+    shader = gl_rows(pipe.read_ao("raw", crop=False, algo=algo))
+    spp = gl_rows(pipe.read_spp(crop=False, algo=algo))
+    want, want_spp, ambiguous = oracle()
+    geometry = gl_rows(pipe.read_gbuffer()[0])[..., 3] != 0
+    assert geometry.mean() > 0.2, "the camera should see the helmet"
+    assert (shader[geometry] < 0.9).mean() > 0.03, "the test needs real occlusion, not A = 1"
+    check = ~ambiguous
+    assert check.mean() > 0.97, f"too many ambiguous pixels: {1 - check.mean():.3%}"
+    return shader, spp, want, want_spp, check

@@ -13,7 +13,7 @@ from test_reference import wall_ao
 from app.params import Params, px_scale, scene_defaults
 from app.synthetic import flat_plane, wall_on_floor
 
-from conftest import gl_rows, helmet_camera
+from conftest import gl_rows, helmet_camera, helmet_shader_and_oracle
 
 # Shader vs oracle, per pixel, on the pixels no float rounding can move a tap on: the two
 # differ in acos/sin/cos of float32 arguments (llvmpipe vs numpy), which near cos n = 1 moves
@@ -41,15 +41,9 @@ def run_oracle(pipe, params):
 def test_shader_matches_numpy_oracle_on_a_real_scene(make_pipeline, helmet, changes):
     params = Params({**scene_defaults(helmet.diagonal), "gtao_R": 0.25, **changes})
     pipe = make_pipeline(helmet, (192, 108), params)
-    pipe.render(helmet_camera(helmet), algos=("gtao",))
-    shader = gl_rows(pipe.read_ao("raw", crop=False, algo="gtao"))
-    spp = gl_rows(pipe.read_spp(crop=False, algo="gtao"))
-    want, want_spp, ambiguous = run_oracle(pipe, params)
-    geometry = gl_rows(pipe.read_gbuffer()[0])[..., 3] != 0
-    assert geometry.mean() > 0.2, "the camera should see the helmet"
-    assert (shader[geometry] < 0.9).mean() > 0.03, "the test needs real occlusion, not A = 1"
-    check = ~ambiguous
-    assert check.mean() > 0.97, f"too many ambiguous pixels: {1 - check.mean():.3%}"
+    shader, spp, want, want_spp, check = helmet_shader_and_oracle(
+        pipe, helmet, "gtao", lambda: run_oracle(pipe, params)
+    )
     err = np.abs(shader - want)[check]
     assert err.max() < ORACLE_TOL, f"max |shader − oracle| = {err.max():.3g}"
     assert err.mean() < ORACLE_MEAN_TOL, f"mean |shader − oracle| = {err.mean():.3g}"

@@ -19,7 +19,7 @@ from app.scene import load_scene
 from app.synthetic import box, flat_plane, make_scene, wall_on_floor
 
 import oracle
-from conftest import gl_rows, helmet_camera, sample_scene_files
+from conftest import gl_rows, helmet_camera, helmet_shader_and_oracle, sample_scene_files
 
 # Every method beside the primary one (its own tests: test_alchemy.py): the crease and the
 # shared-filter tests pick a new registry entry up by themselves.
@@ -67,15 +67,9 @@ def run_oracle(algo, pipe, params):
 def test_shader_matches_numpy_oracle_on_a_real_scene(make_pipeline, helmet, algo, changes):
     params = Params({**scene_defaults(helmet.diagonal), "vo_R": 0.25, "hbao_R": 0.25, **changes})
     pipe = make_pipeline(helmet, (192, 108), params)
-    pipe.render(helmet_camera(helmet), algos=(algo,))
-    shader = gl_rows(pipe.read_ao("raw", crop=False, algo=algo))
-    spp = gl_rows(pipe.read_spp(crop=False, algo=algo))
-    want, want_spp, ambiguous = run_oracle(algo, pipe, params)
-    geometry = gl_rows(pipe.read_gbuffer()[0])[..., 3] != 0
-    assert geometry.mean() > 0.2, "the camera should see the helmet"
-    assert (shader[geometry] < 0.9).mean() > 0.03, "the test needs real occlusion, not A = 1"
-    check = ~ambiguous
-    assert check.mean() > 0.97, f"too many ambiguous pixels: {1 - check.mean():.3%}"
+    shader, spp, want, want_spp, check = helmet_shader_and_oracle(
+        pipe, helmet, algo, lambda: run_oracle(algo, pipe, params)
+    )
     err = np.abs(shader - want)[check]
     assert err.max() < 1e-4, f"max |shader − oracle| = {err.max():.3g}"
     np.testing.assert_array_equal(spp[check], want_spp[check])
