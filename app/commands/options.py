@@ -112,16 +112,17 @@ def add_scene_options(
     )
 
 
-def add_results_options(p: argparse.ArgumentParser) -> None:
+def add_results_options(
+    p: argparse.ArgumentParser,
+    folder: str = "output folder",
+    replaced: str = "the earlier results in --out (their files that this run does not write "
+    "again are removed)",
+) -> None:
     """``--out DIR`` and ``--force`` of a command that fills a results folder
-    (app/fileio.py ResultsFolder: earlier results are refused unless ``--force``)."""
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier results in --out (their files that this run does not write "
-        "again are removed)",
-    )
+    (app/fileio.py ResultsFolder: earlier results are refused unless ``--force``); ``folder``
+    and ``replaced`` are their help texts' words for what the command writes."""
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help=folder)
+    p.add_argument("--force", action="store_true", help="replace " + replaced)
 
 
 def camera_of(args, scene):

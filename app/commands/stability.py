@@ -35,7 +35,12 @@ OUTPUTS = ("report.md", "report.html", "results.json", "overview.png", "thumbs/*
 
 
 def register(subparsers) -> None:
-    from app.commands.options import add_executor_options, add_scene_options, parse_size
+    from app.commands.options import (
+        add_executor_options,
+        add_results_options,
+        add_scene_options,
+        parse_size,
+    )
 
     p = subparsers.add_parser(
         "stability",
@@ -67,12 +72,11 @@ def register(subparsers) -> None:
         metavar="TEXT",
         help="run only the cases whose name contains TEXT (repeatable)",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="report folder")
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace the earlier report in --out (its thumbnails and files that this run "
-        "does not write again are removed)",
+    add_results_options(
+        p,
+        "report folder",
+        "the earlier report in --out (its thumbnails and files that this run does not write "
+        "again are removed)",
     )
     lib = p.add_argument_group(
         "a scene library (the camera, size, preset and --set options apply to each scene)"
