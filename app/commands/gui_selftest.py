@@ -192,14 +192,14 @@ class Script:
         self.settle(ctx)
         t0 = time.time()
         while time.time() - t0 < SETTLE_TIMEOUT_S:
-            snap = app.live.snapshot()
+            snap = app.analyses.live.snapshot()
             if snap is not None and snap.rays >= 4 and "reference" in app.session.renderer.textures:
                 break
             ctx.yield_()
-        snap = app.live.snapshot()
+        snap = app.analyses.live.snapshot()
         res["reference_rays"] = snap.rays if snap else 0
         res["reference_mean"] = float(snap.mean[snap.mask].mean()) if snap else None
-        res["reference_error"] = app.live.error
+        res["reference_error"] = app.analyses.live.error
         res["shot_reference"] = self.shot(ctx, "reference")
         ctx.item_click("//Views/###wipe")
         self.combo(ctx, "B", "Error: Alchemy − reference")
@@ -209,7 +209,7 @@ class Script:
         ctx.item_input_value("//Parameters/###s", 6)  # a cheaper variant: a second point
         self.settle(ctx)
         ctx.yield_(3)
-        res["accuracy_points"] = [v[:2] for v in app.accuracy_points.values()]
+        res["accuracy_points"] = [v[:2] for v in app.analyses.accuracy_points.values()]
         ctx.item_click("//Parameters/###group_engine")  # fold it: the timings and chart show
         box = ctx.item_info("//Views").rect_full
         ctx.mouse_move_to_pos((box.max.x - 40, box.min.y + 40))
@@ -333,7 +333,7 @@ class Script:
         from app.gui.live_reference import error_image
 
         app, res = self.app, self.results
-        d = app.decomposition
+        d = app.analyses.decomposition
         # At the start's parameters (undone at the end), for the screenshot in docs/gui.md.
         self.on_gui(ctx, lambda: app.session.doc.edit(app.session.doc.saved, final=True))
         self.settle(ctx)
@@ -346,8 +346,8 @@ class Script:
         res["decomposition_first_status"] = d.status
         t0 = time.time()
         while d.stage not in ("done", "failed") and time.time() - t0 < 300:
-            snap = app.live.snapshot()
-            if snap is not None and snap.rays < app.live.rays_target:
+            snap = app.analyses.live.snapshot()
+            if snap is not None and snap.rays < app.analyses.live.rays_target:
                 res["decomposition_waiting_status"] = d.status
             ctx.yield_()
         res["decomposition_seconds"] = time.time() - t0
@@ -355,7 +355,7 @@ class Script:
         res["decomposition_error"] = d.error
         res["decomposition_banner"] = app.banner
         if d.result is not None:
-            snap = app.live.snapshot()
+            snap = app.analyses.live.snapshot()
             res["decomposition_reference_rays"] = snap.rays if snap else 0
             res["decomposition_world_from_live"] = d.result.world_from_live
             m = d.result.methods[PRIMARY.name]
@@ -368,7 +368,9 @@ class Script:
                 """The total's map is the Error view's image, bit for bit (same key, same
                 F − W), and every thumbnail's texture holds its map."""
                 total = d.image(PRIMARY.name, "total")
-                view = error_image(app.session.renderer.read_ao("filtered"), app.live.snapshot())
+                view = error_image(
+                    app.session.renderer.read_ao("filtered"), app.analyses.live.snapshot()
+                )
                 same = {}
                 for part in ("total", "screen_space", "estimator", "noise", "filter"):
                     tex = d.texture(app.ctx, PRIMARY.name, part)
@@ -403,7 +405,7 @@ class Script:
         its end (one path frame per window frame), take the screenshot, then edit s: the
         figures are dropped."""
         app, res = self.app, self.results
-        m = app.motion
+        m = app.analyses.motion
         folds = ("###group_artist", "###group_engine", "###timings")
         for f in folds:
             ctx.item_click(f"//Parameters/{f}")

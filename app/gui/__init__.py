@@ -17,5 +17,7 @@ own tests. The modules, GUI-free ones first:
   (confirmations, path dialogs, the panels' state), :mod:`~app.gui.style`
 - :mod:`app.gui.session`   the document: scene, camera, parameters, the renderer, and the
   actions on them (open, load, save, export, workspace)
+- :mod:`app.gui.live_analyses` the live reference, error decomposition and motion path,
+  stepped with the frame on screen
 - :mod:`app.gui.studio`    the runner wiring (imgui-bundle + moderngl), ``--screenshot``
 """

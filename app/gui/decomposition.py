@@ -26,7 +26,7 @@ which holds the window for long:
 
 A change of the camera, any parameter, the render size, the scene or the methods asked for
 (:attr:`Request.key`) drops the result and cancels the work in flight (the thread stops after
-its current pass of rays); the live reference restarts by its own rule (studio.py).
+its current pass of rays); the live reference restarts by its own rule (live_analyses.py).
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ PASS_RAYS = (
 @dataclass(frozen=True)
 class Request:
     """What the panel asks for this frame. ``ref_key`` is the live reference's key for this
-    frame (studio.py), whose snapshot must reach the ray target first."""
+    frame (live_analyses.py), whose snapshot must reach the ray target first."""
 
     ref_key: tuple
     scene: object

@@ -32,11 +32,13 @@ def _rgba(rgb) -> int:
 def draw(app) -> None:
     """Where the error comes from: aostudio errors' parts for the frame on screen, once the
     live reference has converged (the model: app/gui/decomposition.py)."""
-    d = app.decomposition
-    app.decomposition_open = imgui.collapsing_header("Where the error comes from###decomposition")
+    d = app.analyses.decomposition
+    app.analyses.decomposition_open = imgui.collapsing_header(
+        "Where the error comes from###decomposition"
+    )
     if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
         imgui.set_tooltip(DECOMPOSITION_TIP)
-    if not app.decomposition_open:
+    if not app.analyses.decomposition_open:
         return
     imgui.text("Methods:")
     for a in ALGOS:

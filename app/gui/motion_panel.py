@@ -25,11 +25,11 @@ def draw(app) -> None:
     app/gui/motion_view.py), the Flicker view of the latest frame and the path's figures."""
     from app.gui.motion_view import DEFAULT_FRAMES, PATHS
 
-    m, extra = app.motion, app.ui.extra
-    app.motion_open = imgui.collapsing_header("In motion###motion")
+    m, extra = app.analyses.motion, app.ui.extra
+    app.analyses.motion_open = imgui.collapsing_header("In motion###motion")
     if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
         imgui.set_tooltip(MOTION_TIP)
-    if not app.motion_open:
+    if not app.analyses.motion_open:
         return
     kind = extra.get("motion_kind", PATHS[0])
     imgui.set_next_item_width(90)

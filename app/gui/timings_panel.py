@@ -96,7 +96,7 @@ def _speed_vs_accuracy(app) -> None:
     """Each parameter set tried on this frame while the live reference was on screen: its AO
     + filter time at full size against its RMSE to the reference. (The sweep's Pareto front
     from `aostudio sweep` results would be plotted on the same axes.)"""
-    points = list(app.accuracy_points.items())
+    points = list(app.analyses.accuracy_points.items())
     if not points:
         imgui.text_disabled("Speed vs accuracy: show the Reference or Error view to plot")
         imgui.text_disabled("each parameter set you try (ms vs RMSE to the reference).")
@@ -113,10 +113,10 @@ def _speed_vs_accuracy(app) -> None:
         xs = np.array([v[0] for _, v in points], dtype=np.float64)
         ys = np.array([v[1] for _, v in points], dtype=np.float64)
         implot.plot_scatter("tried", xs, ys)
-        now = app.accuracy_points.get(app.session.renderer.good_params)
+        now = app.analyses.accuracy_points.get(app.session.renderer.good_params)
         if now is not None:
             implot.plot_scatter("now", np.array([now[0]]), np.array([now[1]]))
         implot.end_plot()
-    now = app.accuracy_points.get(app.session.renderer.good_params)
+    now = app.analyses.accuracy_points.get(app.session.renderer.good_params)
     if now is not None:
         imgui.text_disabled(f"now: {now[2]}: {now[0]:.1f} ms, RMSE {now[1]:.4f} ({now[3]} rays)")
