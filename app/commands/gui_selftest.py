@@ -110,7 +110,7 @@ class Script:
             self.results["failure"] = traceback.format_exc()
             raise
         finally:
-            self.results["fps"] = self.app.fps_summary()
+            self.results["fps"] = self.app.frames.summary()
             (self.out / "results.json").write_text(json.dumps(self.results, indent=2, default=str))
 
     def run(self, ctx) -> None:
@@ -477,7 +477,7 @@ class Script:
         ctx.mouse_move_to_pos((box.min.x - 200, box.min.y + 20))  # off the views
         ctx.yield_(2)
         sigma0 = app.session.params.sigma
-        first = len(app.frame_log)
+        first = len(app.frames.log)
         with Transfers() as dragged:
             for i in range(n):
                 app.call_soon(
@@ -488,7 +488,7 @@ class Script:
                 ctx.yield_()
         res["sigma_frames_transfers"] = dragged.calls
         res["sigma_frames_transfer_callers"] = dragged.callers
-        res["sigma_frames_rendered"] = sum(1 for f in app.frame_log[first + 1 :] if f[2])
+        res["sigma_frames_rendered"] = sum(1 for f in app.frames.log[first + 1 :] if f[2])
         self.on_gui(
             ctx, lambda: app.session.doc.edit(app.session.params.replace(sigma=sigma0), final=False)
         )
@@ -499,12 +499,12 @@ class Script:
         app = self.app
         ctx.mouse_move_to_pos(start)
         ctx.mouse_down(0)
-        first = len(app.frame_log)
-        history = len(app.pass_history)
+        first = len(app.frames.log)
+        history = len(app.frames.pass_history)
         for i in range(n):
             ctx.mouse_teleport_to_pos((start[0] + step[0] * (i + 1), start[1] + step[1] * (i + 1)))
-        frames = app.frame_log[first:]
-        rendered = list(app.pass_history)[history:]
+        frames = app.frames.log[first:]
+        rendered = list(app.frames.pass_history)[history:]
         ctx.mouse_up(0)
         self.settle(ctx)
         return _drag_stats(frames, rendered)
@@ -517,14 +517,14 @@ class Script:
         ctx.mouse_move_to_pos(start)
         ctx.mouse_down(0)
         ctx.yield_(2)
-        first = len(app.frame_log)
-        history = len(app.pass_history)
+        first = len(app.frames.log)
+        history = len(app.frames.pass_history)
         for i in range(n):
             pos = (start[0] + step[0] * (i + 1), start[1] + step[1] * (i + 1))
             ctx.mouse_teleport_to_pos(pos, no_yield)
             ctx.yield_()
-        frames = app.frame_log[first + 1 :]
-        rendered = list(app.pass_history)[history:]
+        frames = app.frames.log[first + 1 :]
+        rendered = list(app.frames.pass_history)[history:]
         ctx.mouse_up(0)
         self.settle(ctx)
         return _drag_stats(frames, rendered)
@@ -532,13 +532,13 @@ class Script:
     def _each_frame(self, ctx, change, n: int = 40) -> dict:
         """Apply ``change(i)`` at the start of each of ``n`` frames (on the GUI thread)."""
         app = self.app
-        first = len(app.frame_log)
-        history = len(app.pass_history)
+        first = len(app.frames.log)
+        history = len(app.frames.pass_history)
         for i in range(n):
             app.call_soon(change, i)
             ctx.yield_()
-        frames = [(f[0], True, *f[2:]) for f in app.frame_log[first + 1 :]]
-        rendered = list(app.pass_history)[history:]
+        frames = [(f[0], True, *f[2:]) for f in app.frames.log[first + 1 :]]
+        rendered = list(app.frames.pass_history)[history:]
         self.settle(ctx)
         return _drag_stats(frames, rendered)
 
@@ -570,10 +570,10 @@ class Script:
         while app.session.renderer.neighbours_pending() and time.time() - t0 < 30:
             ctx.yield_()  # the idle warm-up of neighbour shader variants, then measure idle
         t0 = time.time()
-        idle_first = len(app.frame_log)
+        idle_first = len(app.frames.log)
         while time.time() - t0 < 2.0:
             ctx.yield_()
-        idle = [f[0] for f in app.frame_log[idle_first:] if not f[2]]
+        idle = [f[0] for f in app.frames.log[idle_first:] if not f[2]]
         self.results["bench"] = {
             "size": list(app.session.renderer.size),
             "window": list(app.args.window),
@@ -594,7 +594,7 @@ class Script:
 
 
 def _drag_stats(frames, history) -> dict:
-    """Frames while interacting (Studio.frame_log rows): the frame rate, how often the view
+    """Frames while interacting (FrameStats.log rows): the frame rate, how often the view
     itself changed, at what size, and where a frame with a new view went: the passes, the
     composite, the rest of the render call (uploads), the panels, and ImGui's drawing plus the
     swap (the frame's remainder)."""

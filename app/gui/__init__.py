@@ -19,5 +19,6 @@ own tests. The modules, GUI-free ones first:
   actions on them (open, load, save, export, workspace)
 - :mod:`app.gui.live_analyses` the live reference, error decomposition and motion path,
   stepped with the frame on screen
+- :mod:`app.gui.frame_stats` the window's frame rate, frame log and pass history
 - :mod:`app.gui.studio`    the runner wiring (imgui-bundle + moderngl), ``--screenshot``
 """

@@ -19,7 +19,6 @@ Threads: the ImGui test engine runs its script on a coroutine thread. Nothing th
 from __future__ import annotations
 
 import argparse
-import collections
 import os
 import sys
 import threading
@@ -37,6 +36,7 @@ import numpy as np
 from app import DEFAULT_SCENE
 from app.frontend import UsageError, resolve_camera, resolve_params
 from app.gui import dialogs, panels, store
+from app.gui.frame_stats import FrameStats
 from app.gui.live_analyses import LiveAnalyses
 from app.gui.renderer import algos_for
 from app.gui.session import Session
@@ -59,7 +59,6 @@ FALLBACK_FONTS = (
     Path("/usr/share/fonts/TTF/DejaVuSans.ttf"),
 )
 SCREENSHOT_TIMEOUT_S = 120.0
-FPS_WINDOW_S = 1.0
 BACKGROUND = (0.059, 0.059, 0.067, 1.0)  # the window's clear colour = ImGui's dark WindowBg
 
 
@@ -76,16 +75,13 @@ class Studio:
         self.banner: str | None = None
         self.renderer_name = ""
         self.interacting = False
-        self.frame_times: collections.deque = collections.deque(maxlen=2000)
-        self.frame_log: list[tuple[float, bool, str, float, float, float]] = []
-        self.pass_history: collections.deque = collections.deque(maxlen=240)
+        self.frames = FrameStats()
         self.ready = False
         self.screenshot_path: Path | None = getattr(args, "screenshot", None)
         self.screenshot_written: Path | None = None
         self._screenshot_request: Path | None = None
         self._settled_frames = 0
         self._started = 0.0
-        self._last_frame = 0.0
         self._calls: list[tuple[Callable, threading.Event, list]] = []
         self._calls_lock = threading.Lock()
         self.ui = dialogs.UiState()
@@ -283,18 +279,7 @@ class Studio:
     # -- the frame -----------------------------------------------------------------------
     def _frame(self) -> None:
         now = time.perf_counter()
-        if self._last_frame:
-            dt = (now - self._last_frame) * 1e3
-            # The last frame: (frame ms, interacting, what it rendered, its render ms (passes,
-            # composite, uploads), of which composite ms, the panels' ms)
-            fp = self.frame_parts
-            self.frame_log.append(
-                (dt, self.interacting, self._did)
-                + tuple(fp.get(k, 0.0) for k in ("render", "composite", "ui"))
-            )
-            del self.frame_log[:-5000]
-        self._last_frame = now
-        self.frame_times.append(now)
+        self.frames.begin(now, self.interacting, self._did)
         self._run_calls()
         self._did = ""
         t_render = time.perf_counter()
@@ -309,9 +294,8 @@ class Studio:
                 algos_for(st.primary()),
             )
             if self._did:
-                st = self.session.renderer.stats
-                times = {**st.times_ms, "composite": self.session.renderer.update_composite_ms}
-                self.pass_history.append((self._did, times, st.total_ms, st.size))
+                r = self.session.renderer
+                self.frames.rendered(self._did, r.stats, r.update_composite_ms)
             if (
                 self.session.renderer.error
                 and self.session.renderer.error != self.ui.last_render_error
@@ -331,7 +315,7 @@ class Studio:
             self.session.renderer.warm_step(self.session.camera())
         t_end = time.perf_counter()
         # Where the frame's CPU time went (ms); ImGui's own drawing and the swap come after.
-        self.frame_parts = {
+        self.frames.parts = {
             "render": (t_ui - t_render) * 1e3,
             "composite": self.session.renderer.update_composite_ms
             if self.session.renderer is not None
@@ -361,7 +345,6 @@ class Studio:
             self._title = title
 
     _did = ""
-    frame_parts: dict = {}
 
     def _apply_input(self, inp) -> None:
         o = self.session.orbit
@@ -374,33 +357,6 @@ class Studio:
         o.pan(*inp.pan, inp.view_height_px)
         o.dolly(inp.dolly)
         o.fly(*inp.fly, seconds=1.0, fast=inp.fast)
-
-    # -- fps -----------------------------------------------------------------------------
-    def fps(self) -> float:
-        """Frames per second over the last second."""
-        t = list(self.frame_times)
-        if len(t) < 2:
-            return 0.0
-        recent = [x for x in t if x >= t[-1] - FPS_WINDOW_S]
-        if len(recent) < 2:
-            recent = t[-2:]
-        return (len(recent) - 1) / max(recent[-1] - recent[0], 1e-9)
-
-    def fps_summary(self) -> dict:
-        """Median frame time → fps while interacting (previews) and while still."""
-
-        def stat(rows):
-            if not rows:
-                return None
-            ms = float(np.median([r[0] for r in rows]))
-            return {"frames": len(rows), "median_ms": ms, "fps": 1e3 / ms}
-
-        log = self.frame_log[3:]
-        return {
-            "interacting": stat([r for r in log if r[1]]),
-            "interacting_rendered": stat([r for r in log if r[1] and r[2]]),
-            "idle": stat([r for r in log if not r[1] and not r[2]]),
-        }
 
     # -- actions the panels call ---------------------------------------------------------
     def reload_shaders(self) -> None:

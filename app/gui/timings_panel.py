@@ -27,7 +27,7 @@ def pass_label(key: str) -> str:
 
 
 def composite_share(frames) -> float | None:
-    """Composite ms over frame ms, summed over the frames of ``frames`` (Studio.frame_log
+    """Composite ms over frame ms, summed over the frames of ``frames`` (FrameStats.log
     rows) that rendered or composited something; None when none did."""
     rows = [f for f in frames if f[2] or f[4] > 0]
     total = sum(f[0] for f in rows)
@@ -41,7 +41,8 @@ def draw(app) -> None:
     st = r.stats
     imgui.text_wrapped(app.renderer_name)
     imgui.text(
-        f"{app.fps():5.1f} fps   frame on screen: {st.which or '-'} {st.size[0]}×{st.size[1]}"
+        f"{app.frames.fps():5.1f} fps   "
+        f"frame on screen: {st.which or '-'} {st.size[0]}×{st.size[1]}"
     )
     if imgui.begin_table("passes", 2, imgui.TableFlags_.borders_inner_v):
         if "gbuffer" not in st.times_ms and st.which:
@@ -63,10 +64,10 @@ def draw(app) -> None:
             imgui.table_next_column()
             imgui.text(f"{ms:7.1f} ms")
         imgui.end_table()
-    share = composite_share(app.frame_log[-60:])
+    share = composite_share(app.frames.log[-60:])
     if share is not None:
         imgui.text_disabled(f"Composite: {100 * share:.1f} % of the frame time (frames rendered)")
-    fp = app.frame_parts
+    fp = app.frames.parts
     if fp:
         imgui.text_disabled(
             f"This frame: render {fp['render']:.1f} · panels {fp['ui']:.1f} · "
@@ -75,7 +76,7 @@ def draw(app) -> None:
     s = PREVIEW_SCALES[r.preview_scale_index]
     pw, ph = r.preview_size()
     imgui.text_disabled(f"Preview while interacting: 1/{round(1 / s)} = {pw}×{ph}")
-    hist = [h for h in app.pass_history if h[0] == "preview"][-120:]
+    hist = [h for h in app.frames.pass_history if h[0] == "preview"][-120:]
     if hist and implot.begin_plot("##pass_ms", (-1, 120)):
         fit = implot.AxisFlags_.auto_fit
         implot.setup_axes("preview frames", "ms", fit, fit)

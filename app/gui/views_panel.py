@@ -69,7 +69,7 @@ def status(app) -> None:
     passes = " · ".join(f"{pass_label(k)} {ms:.1f}" for k, ms in st.times_ms.items())
     state = "refining…" if not r.settled else ("interacting" if app.interacting else "still")
     imgui.text(
-        f"{app.fps():5.1f} fps · {st.which} {st.size[0]}×{st.size[1]} · {passes} ms · "
+        f"{app.frames.fps():5.1f} fps · {st.which} {st.size[0]}×{st.size[1]} · {passes} ms · "
         f"views {st.composite_ms:.1f} ms · {state}"
     )
     mean = r.mean("filtered") if r.still else None  # a read-back: once per still frame
