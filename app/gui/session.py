@@ -3,7 +3,7 @@ being edited (app.gui.document: undo/redo, dirty marker, preset path) and the re
 shows them, with every action a panel, a shortcut or a drop takes on them (open a scene, load,
 save and export presets, save and load a workspace).
 
-No ImGui here: an action that must ask first leaves a :class:`~app.gui.dialogs.Confirm` or a
+It draws nothing: an action that must ask first leaves a :class:`~app.gui.dialogs.Confirm` or a
 path dialog in the panels' state (``ui``), and reports through ``say`` and ``error`` (the
 studio's message log).
 """
