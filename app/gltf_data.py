@@ -294,3 +294,149 @@ def triangles(mode: int, indices: np.ndarray | None, count: int) -> np.ndarray:
     if mode == 5:  # p_i = {v_i, v_(i+(1+i%2)), v_(i+(2-i%2))}
         return np.stack([idx[i], idx[i + 1 + i % 2], idx[i + 2 - i % 2]], axis=1)
     return np.stack([idx[i + 1], idx[i + 2], np.full(n, idx[0])], axis=1)  # fan
+
+
+# -- the JSON types of what the loader reads --------------------------------------------------
+# A wrong type or length would otherwise surface as numpy's or Python's own words
+# ("could not broadcast", "'str' object has no attribute") without the field; one check here,
+# before anything is read, names it as a JSON path (``nodes[3].matrix``).
+
+
+def _is_int(v) -> bool:
+    return (isinstance(v, int) and not isinstance(v, bool)) or (
+        isinstance(v, float) and v.is_integer()
+    )
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _int_field(entry: dict, key: str, where: str, required: bool = False) -> None:
+    if key not in entry:
+        if required:
+            raise DataError(f"{where}.{key} is missing")
+        return
+    v = entry[key]
+    if not _is_int(v):
+        raise DataError(f"{where}.{key} is {v!r}; it must be an integer")
+    if v < 0:
+        raise DataError(f"{where}.{key} is negative ({v:g}); it must be 0 or more")
+
+
+def _numbers_field(entry: dict, key: str, where: str, length: int | None = None) -> None:
+    if key not in entry:
+        return
+    v = entry[key]
+    if not isinstance(v, list) or not all(_is_number(x) for x in v):
+        what = "numbers" if length is None else f"{length} numbers"
+        raise DataError(f"{where}.{key} is {_short(v)}; it must be a list of {what}")
+    if length is not None and len(v) != length:
+        raise DataError(
+            f"{where}.{key} has {len(v)} element{'s' if len(v) != 1 else ''}; "
+            f"it must be {length} numbers"
+        )
+
+
+def _number_field(entry: dict, key: str, where: str) -> None:
+    if key in entry and not _is_number(entry[key]):
+        raise DataError(f"{where}.{key} is {_short(entry[key])}; it must be a number")
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _entries(gltf: dict, key: str):
+    """(where, entry) of each object of the top-level list ``key``."""
+    for i, e in enumerate(gltf.get(key) or []):
+        if not isinstance(e, dict):
+            raise DataError(f"{key}[{i}] is {_short(e)}; it must be an object")
+        yield f"{key}[{i}]", e
+
+
+def _object(entry: dict, key: str, where: str) -> dict:
+    v = entry.get(key)
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise DataError(f"{where}.{key} is {_short(v)}; it must be an object")
+    return v
+
+
+def check_fields(gltf: dict) -> None:
+    """Raise :class:`DataError` naming the first field the loader reads whose JSON type,
+    length or sign is wrong (the indices between entries are ``app.scene``'s check)."""
+    for key in ("buffers", "bufferViews", "accessors", "nodes", "meshes", "materials", "cameras"):
+        if not isinstance(gltf.get(key, []), list):
+            raise DataError(f"'{key}' is {_short(gltf[key])}; it must be a list")
+    for where, buf in _entries(gltf, "buffers"):
+        _int_field(buf, "byteLength", where, required=True)
+        if "uri" in buf and not isinstance(buf["uri"], str):
+            raise DataError(f"{where}.uri is {_short(buf['uri'])}; it must be a string")
+    for where, v in _entries(gltf, "bufferViews"):
+        _int_field(v, "buffer", where, required=True)
+        _int_field(v, "byteLength", where, required=True)
+        _int_field(v, "byteOffset", where)
+        _int_field(v, "byteStride", where)
+        exts = _object(v, "extensions", where)
+        for name in ("EXT_meshopt_compression", "KHR_meshopt_compression"):
+            mo = _object(exts, name, f"{where}.extensions")
+            w = f"{where}.extensions.{name}"
+            for k in ("buffer", "byteLength", "count", "byteStride") if mo else ():
+                _int_field(mo, k, w, required=True)
+            _int_field(mo, "byteOffset", w)
+    for where, acc in _entries(gltf, "accessors"):
+        _int_field(acc, "count", where, required=True)
+        _int_field(acc, "byteOffset", where)
+        for k in ("componentType", "type"):
+            if k not in acc:
+                raise DataError(f"{where}.{k} is missing")
+        sparse = _object(acc, "sparse", where)
+        if sparse:
+            _int_field(sparse, "count", f"{where}.sparse", required=True)
+            for part in ("indices", "values"):
+                p = _object(sparse, part, f"{where}.sparse")
+                if not p:
+                    raise DataError(f"{where}.sparse.{part} is missing")
+                _int_field(p, "byteOffset", f"{where}.sparse.{part}")
+            if "componentType" not in sparse["indices"]:
+                raise DataError(f"{where}.sparse.indices.componentType is missing")
+    for where, node in _entries(gltf, "nodes"):
+        for k, n in (("matrix", 16), ("translation", 3), ("rotation", 4), ("scale", 3)):
+            _numbers_field(node, k, where, n)
+        _numbers_field(node, "weights", where)
+        _object(node, "extensions", where)
+    for where, mesh in _entries(gltf, "meshes"):
+        _numbers_field(mesh, "weights", where)
+        prims = mesh.get("primitives", [])
+        if not isinstance(prims, list):
+            raise DataError(f"{where}.primitives is {_short(prims)}; it must be a list")
+        for pi, p in enumerate(prims):
+            pw = f"{where}.primitives[{pi}]"
+            if not isinstance(p, dict):
+                raise DataError(f"{pw} is {_short(p)}; it must be an object")
+            _int_field(p, "mode", pw)
+            _object(p, "attributes", pw)
+            _object(p, "extensions", pw)
+            targets = p.get("targets", [])
+            if not isinstance(targets, list) or not all(isinstance(t, dict) for t in targets):
+                raise DataError(f"{pw}.targets is {_short(targets)}; it must be a list of objects")
+    for where, mat in _entries(gltf, "materials"):
+        pbr = _object(mat, "pbrMetallicRoughness", where)
+        _numbers_field(pbr, "baseColorFactor", f"{where}.pbrMetallicRoughness", 4)
+        _number_field(mat, "alphaCutoff", where)
+        tex = _object(pbr, "baseColorTexture", f"{where}.pbrMetallicRoughness")
+        tw = f"{where}.pbrMetallicRoughness.baseColorTexture"
+        _int_field(tex, "texCoord", tw)
+        tt = _object(_object(tex, "extensions", tw), "KHR_texture_transform", f"{tw}.extensions")
+        tw += ".extensions.KHR_texture_transform"
+        _numbers_field(tt, "offset", tw, 2)
+        _numbers_field(tt, "scale", tw, 2)
+        _number_field(tt, "rotation", tw)
+    for where, cam in _entries(gltf, "cameras"):
+        persp = cam.get("perspective")
+        if isinstance(persp, dict):
+            for k in ("yfov", "znear", "zfar", "aspectRatio"):
+                _number_field(persp, k, f"{where}.perspective")

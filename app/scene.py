@@ -73,7 +73,7 @@ import numpy as np
 
 from app.camera import Camera, fit_to_bounds
 from app.fileio import InputError, read_limited
-from app.gltf_data import DataError, GltfData, glb_bin_chunk, triangles
+from app.gltf_data import DataError, GltfData, check_fields, glb_bin_chunk, triangles
 
 __all__ = [
     "AlphaMask",
@@ -916,6 +916,7 @@ class _Prepared:
     nonfinite: int = 0  # triangles dropped for NaN/Inf positions
     joints: np.ndarray | None = None  # (N, 4k) int, for a skinned node
     weights: np.ndarray | None = None  # (N, 4k) float
+    bad_indices: str = ""  # which indices point past the vertices, when some do
 
 
 def _decode_primitive(data: GltfData, prim: dict, morph: tuple[float, ...], need: set[str]):
@@ -1021,6 +1022,8 @@ def _prepare(path, gltf, data, key, label, alphas, notes, skinned: bool) -> _Pre
     n = len(positions)
     bad_v = ~np.isfinite(positions).all(axis=1)
     n_nan = 0
+    bad_indices = ""
+    draco = (prim.get("extensions") or {}).get("KHR_draco_mesh_compression")
     bad_f = ((faces < 0) | (faces >= n)).any(axis=1)
     n_range = int(bad_f.sum())
     keep = None
@@ -1032,6 +1035,15 @@ def _prepare(path, gltf, data, key, label, alphas, notes, skinned: bool) -> _Pre
             notes.prim("dropped {n} triangles with non-finite positions", label, n_nan)
         if n_range:
             notes.prim("dropped {n} triangles with out-of-range indices", label, n_range)
+            source = (
+                f"accessor {prim['indices']} (its indices)"
+                if "indices" in prim and not isinstance(draco, dict)
+                else "its Draco data"
+            )
+            bad_indices = (
+                f"mesh {mi} primitive {pi}: {source} has index {int(faces.max())}, but its "
+                f"POSITION has {n} vertices"
+            )
         faces = faces[~bad_f]
         keep = ~bad_v
         remap = np.cumsum(keep) - 1
@@ -1075,6 +1087,7 @@ def _prepare(path, gltf, data, key, label, alphas, notes, skinned: bool) -> _Pre
         n_nan,
         joints,
         weights,
+        bad_indices,
     )
 
 
@@ -1286,6 +1299,7 @@ def load_scene(path: str | Path) -> Scene:
     gltf = _read_gltf_json(path)
     notes = _Notes()
     try:
+        check_fields(gltf)
         _check_external_files(path, gltf)
         _check_graph(path, gltf)
         _check_extensions(path, gltf, notes)
@@ -1406,6 +1420,15 @@ def _build_scene(path: Path, gltf: dict, notes: _Notes) -> Scene:
                 f"no finite geometry: every triangle of mesh {', '.join(nan_only)} "
                 "has NaN or Inf positions",
                 "export the file again",
+            )
+        bad = [p.bad_indices for p in prepared.values() if p.bad_indices]
+        if bad:  # the per-primitive warning would never be shown: this error says it
+            more = f" (and {len(bad) - 1} more primitives)" if len(bad) > 1 else ""
+            raise SceneError(
+                path,
+                f"no triangles to render: every triangle has an index past its vertices; "
+                f"{bad[0]}{more}",
+                "the file is damaged; check it with the Khronos glTF-Validator",
             )
         if skipped_modes:
             what = f" (the file has only {', '.join(skipped_modes)} primitives)"

@@ -718,6 +718,99 @@ def test_broken_gltf_is_one_line_naming_what_is_wrong(tmp_path, capsys, fault, n
     assert not (tmp_path / "a.png").exists()
 
 
+def _material(g: dict, material: dict) -> None:
+    g["materials"] = [material]
+    g["meshes"][0]["primitives"][0]["material"] = 0
+
+
+@pytest.mark.parametrize(
+    "edit,needles",
+    [
+        (lambda g: g["nodes"][0].update(matrix=[1, 0, 0]), ["nodes[0].matrix has 3 elements"]),
+        (lambda g: g["nodes"][0].update(translation=[1, 2]), ["nodes[0].translation has 2"]),
+        (lambda g: g["nodes"][0].update(rotation=[0, 0, 1]), ["nodes[0].rotation has 3", "4"]),
+        (lambda g: g["nodes"][0].update(scale="big"), ["nodes[0].scale is 'big'", "3 numbers"]),
+        (lambda g: g["nodes"][0].update(weights=["a"]), ["nodes[0].weights is ['a']", "numbers"]),
+        (lambda g: g["meshes"][0].update(weights=[None]), ["meshes[0].weights is [None]"]),
+        (
+            lambda g: g["bufferViews"][1].update(byteOffset=-12),
+            ["bufferViews[1].byteOffset is negative (-12)"],
+        ),
+        (
+            lambda g: g["accessors"][1].update(byteOffset=-12),
+            ["accessors[1].byteOffset is negative (-12)"],
+        ),
+        (lambda g: g["accessors"][0].update(count="4"), ["accessors[0].count is '4'", "integer"]),
+        (
+            lambda g: g["accessors"][1].pop("componentType"),
+            ["accessors[1].componentType is missing"],
+        ),
+        (
+            lambda g: g["bufferViews"][0].update(byteStride=1.5),
+            ["bufferViews[0].byteStride is 1.5"],
+        ),
+        (lambda g: g["buffers"][0].update(uri=7), ["buffers[0].uri is 7", "string"]),
+        (
+            lambda g: g["accessors"][0].update(sparse={"count": 1}),
+            ["accessors[0].sparse.indices is missing"],
+        ),
+        (lambda g: g["meshes"][0]["primitives"][0].update(mode="4"), ["primitives[0].mode is '4'"]),
+        (
+            lambda g: _material(
+                g, {"alphaMode": "MASK", "pbrMetallicRoughness": {"baseColorFactor": [1, 1]}}
+            ),
+            ["materials[0].pbrMetallicRoughness.baseColorFactor has 2 elements"],
+        ),
+        (
+            lambda g: _material(g, {"alphaMode": "MASK", "alphaCutoff": "half"}),
+            ["materials[0].alphaCutoff is 'half'", "a number"],
+        ),
+    ],
+    ids=[
+        "matrix",
+        "translation",
+        "rotation",
+        "scale",
+        "node weights",
+        "mesh weights",
+        "view offset",
+        "accessor offset",
+        "count",
+        "componentType",
+        "stride",
+        "uri",
+        "sparse",
+        "mode",
+        "baseColorFactor",
+        "alphaCutoff",
+    ],
+)
+def test_a_wrong_json_type_or_length_names_the_field(tmp_path, capsys, edit, needles):
+    scene = _edited(gltf_file(tmp_path), edit)
+    code, _, err = run(["render", scene, *TINY, "--out", tmp_path / "a.png"], capsys)
+    assert code == 2
+    line = one_error_line(err, f"{scene}: ", *needles)
+    for generic in ("malformed glTF", "Error", "runs past"):
+        assert generic not in line
+
+
+def test_indices_past_the_vertices_on_every_triangle_name_the_accessor(tmp_path, capsys):
+    scene = gltf_file(tmp_path, indices=np.array([0, 1, 9, 0, 7, 2]))
+    code, _, err = run(["render", scene, *TINY, "--out", tmp_path / "a.png"], capsys)
+    assert code == 2
+    line = one_error_line(
+        err, f"{scene}: ", "index past its vertices", "accessor 1", "index 9", "has 4 vertices"
+    )
+    assert "empty" not in line
+
+
+def test_indices_past_the_vertices_on_some_triangles_are_a_warning(gl, tmp_path, capsys):
+    scene = gltf_file(tmp_path, indices=np.array([0, 1, 2, 0, 9, 3]))
+    code, _, err = run(["render", scene, *TINY, "--out", tmp_path / "a.png"], capsys)
+    assert code == 0, err
+    assert "dropped 1 triangles with out-of-range indices" in err
+
+
 # --- 10: gui --screenshot with a scene or preset that fails to load -------------------------------
 
 
@@ -1685,7 +1778,7 @@ def _edited(path: Path, edit) -> Path:
     "edit, needle",
     [
         (lambda g: g["bufferViews"][0].update(byteStride=2), "bufferView 0: byteStride 2 is less"),
-        (lambda g: g["accessors"][0].update(count=-3), "accessor 0: count -3 is negative"),
+        (lambda g: g["accessors"][0].update(count=-3), "accessors[0].count is negative (-3)"),
         (
             lambda g: (
                 g["meshes"][0].update(weights=[1.0])
