@@ -1907,3 +1907,61 @@ def test_stability_at_a_thumbnail_size_does_not_fail_the_clamp_it_cannot_see(tmp
     assert "2 checks: 0 pass, 2 n/a, 0 FAIL" in out
     report = (tmp_path / "s" / "report.md").read_text()
     assert "too few px within reach" in report and "the clamp held" in report
+
+
+# --- --algo: one spelling, one meaning of an empty list -------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["motion", DEFAULT_SCENE, "--algo", ""],
+        ["sweep", DEFAULT_SCENE, "--algo", ""],
+        ["errors", DEFAULT_SCENE, "--algo", " , "],
+        ["bench", DEFAULT_SCENE, "--algo", ""],
+        ["stability", "--algo", ""],
+        ["stability", "--algos", ""],
+        ["render", DEFAULT_SCENE, "--algo", ""],
+        ["tune", DEFAULT_SCENE, "--algo", ""],
+    ],
+    ids=lambda a: " ".join(str(x) for x in a[:1] + a[-2:-1]),
+)
+def test_an_empty_algo_list_is_refused_in_every_command_naming_the_methods(argv, tmp_path, capsys):
+    """motion read --algo '' as every method, stability --algos '' too; sweep refused it."""
+    from app.algorithms import ALGOS
+
+    out = [] if argv[0] in ("bench", "tune", "render") else ["--out", tmp_path / "o"]
+    if argv[0] == "render":
+        out = ["--out", tmp_path / "a.png"]
+    if argv[0] == "tune":
+        out = ["--out", tmp_path / "t.json"]
+    try:
+        code, _, err = run([*argv, *TINY, *out], capsys)
+    except SystemExit as e:  # argparse's choices (render, tune): usage, then its error line
+        code, err = e.code, capsys.readouterr().err
+        errors = [ln for ln in err.splitlines() if ": error: " in ln]
+        assert len(errors) == 1 and "invalid choice: ''" in errors[0], err
+        assert all(a in errors[0] for a in ALGOS), err
+    else:
+        one_error_line(err, "names no method", *ALGOS)
+    assert code == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_stability_takes_algo_and_keeps_algos_as_its_alias(tmp_path, capsys):
+    code, _, err = run(["stability", "--algo", "nope", *TINY, "--out", tmp_path / "o"], capsys)
+    assert code == 2
+    one_error_line(err, "--algo 'nope'", "alchemy")
+    for spelling in ("--algo", "--algos"):
+        args = cli.build_parser().parse_args(["stability", spelling, "vo,hbao", "--out", "x"])
+        assert args.algo == "vo,hbao"
+
+
+@pytest.mark.parametrize("key", ["methods", "views"])
+def test_regress_manifest_empty_methods_or_views_are_refused(tmp_path, capsys, key):
+    """ "methods": [] recorded a baseline of nothing and passed every check."""
+    m = tmp_path / "m.json"
+    m.write_text(f'{{"sizes": ["8x8"], "{key}": [], "scenes": [{{"path": "{DEFAULT_SCENE}"}}]}}')
+    code, _, err = run(["regress", "record", m, "--out", tmp_path / "b", "--workers", "1"], capsys)
+    assert code == 2
+    one_error_line(err, str(m), f"{key}: [] names none", "alchemy" if key == "methods" else "'")

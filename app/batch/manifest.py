@@ -195,6 +195,8 @@ def _choices(value, where: Path, name: str, allowed) -> list[str]:
         if item not in allowed:
             raise _fail(where, f"{name}[{i}]", f"{item!r} is unknown", f"one of {list(allowed)}")
         out.append(item)
+    if not out:  # an empty list would render nothing and pass; leaving it out means all
+        raise _fail(where, name, "[] names none", f"list some of {list(allowed)} or leave it out")
     return list(dict.fromkeys(out))
 
 

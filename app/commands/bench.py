@@ -50,7 +50,12 @@ def parse_algos(text: str) -> tuple[str, ...]:
 
     algos = tuple(a.strip() for a in text.split(",") if a.strip())
     bad = [a for a in algos if a not in ALGOS]
-    if bad or not algos:
+    if not algos:  # every command alike: leaving --algo out means every method, '' is a slip
+        raise UsageError(
+            f"--algo {text!r} names no method: choose from {', '.join(ALGOS)} (comma-separated), "
+            "or leave --algo out for every method"
+        )
+    if bad:
         raise UsageError(f"--algo {text!r}: choose from {', '.join(ALGOS)} (comma-separated)")
     return tuple(dict.fromkeys(algos))
 

@@ -81,7 +81,7 @@ def run(args) -> int:
     from app.commands.options import UsageError, scene_setup
     from app.fileio import ResultsFolder, atomic_write_text
 
-    algos = parse_algos(args.algo) if args.algo else ALGOS
+    algos = parse_algos(args.algo) if args.algo is not None else ALGOS
     if not 0 <= args.rays <= 1 << 16:
         raise UsageError(f"--rays {args.rays}: must be in [0, 65536] (0 = no truth)")
     try:

@@ -1,6 +1,6 @@
 """aostudio stability: run the stability matrix on a scene and write a report.
 
-aostudio stability [SCENE] [camera options] [--size WxH] [--large WxH|none] [--algos A,B]
+aostudio stability [SCENE] [camera options] [--size WxH] [--large WxH|none] [--algo A,B]
                    [--only TEXT ...] [--preset FILE] [--set NAME=VALUE ...] --out DIR
 
 Writes DIR/report.md and DIR/report.html (the same table, with thumbnails from DIR/thumbs/),
@@ -60,10 +60,13 @@ def register(subparsers) -> None:
         "100 s and 6 GB per algorithm on llvmpipe; 'none' skips it)",
     )
     p.add_argument(
-        "--algos",
+        "--algo",
+        "--algos",  # the older spelling, kept: scripts call it so
+        dest="algo",
         default=None,
         metavar="A,B",
-        help="algorithms to run (default: every one the pipeline has)",
+        help="algorithms to run, comma-separated (default: every one the pipeline has); "
+        "--algos is the same option",
     )
     p.add_argument(
         "--only",
@@ -93,17 +96,12 @@ def register(subparsers) -> None:
 
 
 def cmd_stability(args) -> int:
+    from app.commands.bench import parse_algos
     from app.commands.options import UsageError, scene_setup
     from app.fileio import ResultsFolder
     from app.gl.context import create_context, renderer_name
 
-    algos = ALGOS
-    if args.algos:
-        wanted = tuple(a.strip() for a in args.algos.split(",") if a.strip())
-        bad = [a for a in wanted if a not in algos]
-        if bad:
-            raise UsageError(f"--algos {args.algos}: unknown {bad}; valid: {', '.join(algos)}")
-        algos = wanted
+    algos = ALGOS if args.algo is None else parse_algos(args.algo)
     cases = [c for c in S.CASES if not args.only or any(t in c.name for t in args.only)]
     if not cases:
         raise UsageError(f"--only {args.only}: no case matches; names: {', '.join(S.BY_NAME)}")
