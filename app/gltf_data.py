@@ -401,8 +401,12 @@ def check_fields(gltf: dict) -> None:
                 if not p:
                     raise DataError(f"{where}.sparse.{part} is missing")
                 _int_field(p, "byteOffset", f"{where}.sparse.{part}")
-            if "componentType" not in sparse["indices"]:
-                raise DataError(f"{where}.sparse.indices.componentType is missing")
+            ct = sparse["indices"].get("componentType")
+            if ct not in (5121, 5123, 5125):
+                raise DataError(
+                    f"{where}.sparse.indices.componentType is {_short(ct)}; it must be 5121, "
+                    "5123 or 5125 (unsigned byte, short or int)"
+                )
     for where, node in _entries(gltf, "nodes"):
         for k, n in (("matrix", 16), ("translation", 3), ("rotation", 4), ("scale", 3)):
             _numbers_field(node, k, where, n)
@@ -419,7 +423,15 @@ def check_fields(gltf: dict) -> None:
                 raise DataError(f"{pw} is {_short(p)}; it must be an object")
             _int_field(p, "mode", pw)
             _object(p, "attributes", pw)
-            _object(p, "extensions", pw)
+            draco = _object(_object(p, "extensions", pw), "KHR_draco_mesh_compression", pw)
+            for name, uid in _object(
+                draco, "attributes", f"{pw}.extensions.KHR_draco_mesh_compression"
+            ).items():
+                if not _is_int(uid):
+                    raise DataError(
+                        f"{pw}.extensions.KHR_draco_mesh_compression.attributes.{name} is "
+                        f"{_short(uid)}; it must be an integer (a Draco attribute id)"
+                    )
             targets = p.get("targets", [])
             if not isinstance(targets, list) or not all(isinstance(t, dict) for t in targets):
                 raise DataError(f"{pw}.targets is {_short(targets)}; it must be a list of objects")

@@ -756,6 +756,16 @@ def _material(g: dict, material: dict) -> None:
         ),
         (lambda g: g["meshes"][0]["primitives"][0].update(mode="4"), ["primitives[0].mode is '4'"]),
         (
+            lambda g: g["accessors"][0].update(
+                sparse={
+                    "count": 1,
+                    "indices": {"bufferView": 1, "componentType": 5126},
+                    "values": {"bufferView": 0},
+                }
+            ),
+            ["accessors[0].sparse.indices.componentType is 5126", "5125"],
+        ),
+        (
             lambda g: _material(
                 g, {"alphaMode": "MASK", "pbrMetallicRoughness": {"baseColorFactor": [1, 1]}}
             ),
@@ -781,6 +791,7 @@ def _material(g: dict, material: dict) -> None:
         "uri",
         "sparse",
         "mode",
+        "sparse index type",
         "baseColorFactor",
         "alphaCutoff",
     ],
