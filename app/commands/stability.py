@@ -35,8 +35,8 @@ OUTPUTS = ("report.md", "report.html", "results.json", "overview.png", "thumbs/*
 
 
 def register(subparsers) -> None:
+    from app.commands.library import add_library_options
     from app.commands.options import (
-        add_executor_options,
         add_results_options,
         add_scene_options,
         parse_size,
@@ -78,21 +78,16 @@ def register(subparsers) -> None:
         "the earlier report in --out (its thumbnails and files that this run does not write "
         "again are removed)",
     )
-    lib = p.add_argument_group(
-        "a scene library (the camera, size, preset and --set options apply to each scene)"
+    add_library_options(
+        p,
+        "the matrix",
+        "DIR/<scene>/ gets each report and DIR/index.md, DIR/index.html the summary",
     )
-    lib.add_argument(
-        "--scenes",
-        metavar="GLOB",
-        help="run the matrix on every .gltf/.glb the glob matches (** for subfolders), one "
-        "scene per task on the executor; DIR/<scene>/ gets each report and DIR/index.md, "
-        "DIR/index.html the summary",
-    )
-    add_executor_options(lib)
     p.set_defaults(func=cmd_stability)
 
 
 def cmd_stability(args) -> int:
+    from app.commands.library import refuse_executor_without_library
     from app.commands.options import UsageError, scene_setup
     from app.fileio import ResultsFolder
     from app.gl.context import create_context, renderer_name
@@ -109,8 +104,7 @@ def cmd_stability(args) -> int:
         raise UsageError(f"--only {args.only}: no case matches; names: {', '.join(S.BY_NAME)}")
     if args.scenes is not None:
         return cmd_stability_library(args, cases, algos)
-    if args.workers is not None or args.scheduler is not None:
-        raise UsageError("--workers and --scheduler go with --scenes GLOB (a library)")
+    refuse_executor_without_library(args)
     folder = ResultsFolder(args.out, "stability", OUTPUTS, force=args.force)
     folder.check()
     scene, camera, params = scene_setup(args)
@@ -186,24 +180,11 @@ def matrix_task(job: tuple) -> tuple[str, list | None, dict]:
 
 
 def cmd_stability_library(args, cases, algos) -> int:
-    import glob
-
     from app.batch.executor import executor
-    from app.batch.manifest import SCENE_SUFFIXES, scene_labels
-    from app.commands.options import UsageError, check_executor_options
+    from app.commands.library import library_scenes
     from app.fileio import ResultsFolder, atomic_write_text
 
-    check_executor_options(args)
-    if args.scene is not None:
-        raise UsageError(f"{args.scene} and --scenes {args.scenes}: give one scene or a glob")
-    paths = sorted(
-        Path(p).resolve()
-        for p in glob.glob(args.scenes, recursive=True)
-        if Path(p).suffix.lower() in SCENE_SUFFIXES and Path(p).is_file()
-    )
-    if not paths:
-        raise UsageError(f"--scenes {args.scenes}: matches no .gltf/.glb file; check the glob")
-    labels = scene_labels(paths)
+    paths, labels = library_scenes(args)
     folder = ResultsFolder(args.out, "stability", LIBRARY_OUTPUTS, force=args.force)
     folder.check()
     fields = {k: getattr(args, k) for k in SCENE_ARGS}

@@ -7,7 +7,8 @@
                    [--metric rmse|calibrated_rmse|flicker] [--truth world|screen [--thickness T]]
 
 See app/analysis/sweep.py for what is measured. Writes DIR/points.csv, DIR/points.json and
-DIR/pareto.png, and prints the Pareto front.
+DIR/pareto.png, and prints the Pareto front. ``--scenes GLOB`` instead of SCENE sweeps a
+library, one scene per task (app/commands/sweep_library.py).
 """
 
 from __future__ import annotations
@@ -94,6 +95,14 @@ def register(sub) -> None:
         "from the camera, app/analysis/motion.py PROBE_ORBIT_DEG and PROBE_FRAMES)",
     )
     add_truth_options(p)
+    from app.commands.library import add_library_options
+
+    add_library_options(
+        p,
+        "the sweep",
+        "DIR/<scene>/ gets each scene's points.csv, points.json and pareto.png, and "
+        "DIR/index.html, index.md, index.json every scene's front",
+    )
     p.set_defaults(func=run)
 
 
@@ -166,6 +175,13 @@ def run(args) -> int:
             "--metric calibrated_rmse needs the calibration view; drop --no-calibration"
         )
     grid = sweep.parse_grid(args.grid)
+    if args.scenes is not None:
+        from app.commands.sweep_library import run_library
+
+        return run_library(args, algos, grid)
+    from app.commands.library import refuse_executor_without_library
+
+    refuse_executor_without_library(args)
     folder = ResultsFolder(args.out, "sweep", OUTPUTS, force=args.force)
     folder.check()
     scene, camera, base = scene_setup(args)

@@ -1,0 +1,80 @@
+"""A scene library on the command line: ``--scenes GLOB`` → one scene per task on the executor
+(app/batch/executor.py). Shared by stability, sweep and tune; each owns its task and report.
+
+A command that times passes (sweep, tune) runs each scene's points round-robin on one worker,
+so its timings compare within a scene; across scenes they compare only where the workers had
+the same share of the cores, which :func:`timing_note` says in the report.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+from pathlib import Path
+
+
+def add_library_options(p, command: str, writes: str) -> None:
+    """--scenes GLOB and the executor's --workers / --scheduler, in one group."""
+    from app.commands.options import add_executor_options
+
+    lib = p.add_argument_group(
+        "a scene library (the camera, size, preset and --set options apply to each scene)"
+    )
+    lib.add_argument(
+        "--scenes",
+        metavar="GLOB",
+        help=f"run {command} on every .gltf/.glb the glob matches (** for subfolders; quote it), "
+        f"one scene per task on the executor; {writes}",
+    )
+    add_executor_options(lib)
+
+
+def library_scenes(args) -> tuple[list[Path], dict[Path, str]]:
+    """(paths, labels) of ``--scenes GLOB``: sorted, resolved; a UsageError for a glob with
+    no scene, a scene given beside it, or bad executor options."""
+    from app.batch.manifest import SCENE_SUFFIXES, scene_labels
+    from app.commands.options import UsageError, check_executor_options
+
+    check_executor_options(args)
+    if args.scene is not None:
+        raise UsageError(f"{args.scene} and --scenes {args.scenes}: give one scene or a glob")
+    paths = sorted(
+        Path(p).resolve()
+        for p in glob.glob(args.scenes, recursive=True)
+        if Path(p).suffix.lower() in SCENE_SUFFIXES and Path(p).is_file()
+    )
+    if not paths:
+        raise UsageError(f"--scenes {args.scenes}: matches no .gltf/.glb file; check the glob")
+    return paths, scene_labels(paths)
+
+
+def refuse_executor_without_library(args) -> None:
+    from app.commands.options import UsageError
+
+    if args.workers is not None or args.scheduler is not None:
+        raise UsageError("--workers and --scheduler go with --scenes GLOB (a library)")
+
+
+def threads_here() -> str:
+    """On a worker: the share of the cores llvmpipe takes (LP_NUM_THREADS; 'all' unset)."""
+    from app.batch.executor import cores
+
+    return os.environ.get("LP_NUM_THREADS") or f"all ({cores()})"
+
+
+def timing_note(description: str, workers: int, threads: set[str]) -> str:
+    """What the timings of a library run compare with (for the report and the JSON)."""
+    share = ", ".join(sorted(threads)) or "?"
+    lead = description  # a local cluster's description names its share already
+    if "LP_NUM_THREADS" not in description:
+        lead += f": {workers} worker(s) × LP_NUM_THREADS={share}"
+    text = (
+        f"{lead}. Each scene's points were timed round-robin on one worker, so times compare "
+        "within a scene"
+    )
+    if workers > 1:
+        text += (
+            "; the workers ran side by side and shared the machine, so absolute times are "
+            "not one machine's alone: for those, run with --workers 1"
+        )
+    return text + "."
