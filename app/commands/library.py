@@ -9,6 +9,7 @@ the same share of the cores, which :func:`timing_note` says in the report.
 from __future__ import annotations
 
 import glob
+import math
 import os
 from pathlib import Path
 
@@ -78,3 +79,19 @@ def timing_note(description: str, workers: int, threads: set[str]) -> str:
             "not one machine's alone: for those, run with --workers 1"
         )
     return text + "."
+
+
+def finite(x):
+    """``x`` with every NaN/Inf float made None (JSON has no NaN)."""
+    if isinstance(x, dict):
+        return {str(k): finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def num(v, fmt: str) -> str:
+    """A number for a table; a dash for a missing or non-finite one."""
+    return "—" if v is None or not math.isfinite(v) else format(v, fmt)

@@ -19,6 +19,8 @@ import math
 import sys
 import time
 
+from app.commands.library import num
+
 OUTPUTS = ("index.html", "index.md", "index.json", "*/points.csv", "*/points.json", "*/pareto.png")
 # The scene options a worker needs to set its scene up as `aostudio sweep SCENE` would.
 SCENE_ARGS = ("camera", "look_from", "look_at", "fov", "size", "preset", "set")
@@ -89,7 +91,7 @@ def sweep_task(job: tuple) -> tuple[str, object, dict]:
 def run_library(args, algos, grid) -> int:
     from app.analysis import sweep
     from app.batch.executor import executor
-    from app.commands.library import library_scenes, timing_note
+    from app.commands.library import finite, library_scenes, timing_note
     from app.fileio import ResultsFolder, atomic_write_text
 
     paths, labels = library_scenes(args)
@@ -144,7 +146,7 @@ def run_library(args, algos, grid) -> int:
             "rows": rows,
         }
         atomic_write_text(
-            folder.path / "index.json", json.dumps(_finite(doc), indent=1, allow_nan=False) + "\n"
+            folder.path / "index.json", json.dumps(finite(doc), indent=1, allow_nan=False) + "\n"
         )
         atomic_write_text(folder.path / "index.md", index_markdown(doc))
         atomic_write_text(folder.path / "index.html", index_html(doc))
@@ -185,20 +187,6 @@ def scene_row(label: str, result, info: dict, metric: str) -> dict:
     }
 
 
-def _finite(x):
-    if isinstance(x, dict):
-        return {str(k): _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
-def _n(v, fmt: str) -> str:
-    return "—" if v is None or not math.isfinite(v) else format(v, fmt)
-
-
 def _head(doc) -> str:
     w, h = doc["size"]
     return (
@@ -226,8 +214,8 @@ def index_markdown(doc) -> str:
         ]
         for p in row["front"]:
             lines.append(
-                f"| {p['algo']} | {_n(p['time_ms'], '.2f')} | {_n(p['time_q1_ms'], '.2f')}–"
-                f"{_n(p['time_q3_ms'], '.2f')} | {_n(p['error'], '.4f')} | {p['label']} |"
+                f"| {p['algo']} | {num(p['time_ms'], '.2f')} | {num(p['time_q1_ms'], '.2f')}–"
+                f"{num(p['time_q3_ms'], '.2f')} | {num(p['error'], '.4f')} | {p['label']} |"
             )
         lines.append("")
     return "\n".join(lines)
@@ -261,11 +249,11 @@ def index_html(doc) -> str:
             body.append(f"<tr><td>{name}<td colspan=5 class=bad>{esc(row['error'])}</tr>")
             continue
         f = row["front"]
-        cheap = f"{f[0]['algo']} {f[0]['label']} ({_n(f[0]['time_ms'], '.2f')} ms)" if f else "—"
+        cheap = f"{f[0]['algo']} {f[0]['label']} ({num(f[0]['time_ms'], '.2f')} ms)" if f else "—"
         best = min(
             f, key=lambda p: p["error"] if p["error"] is not None else math.inf, default=None
         )
-        acc = f"{best['algo']} {best['label']} ({_n(best['error'], '.4f')})" if best else "—"
+        acc = f"{best['algo']} {best['label']} ({num(best['error'], '.4f')})" if best else "—"
         body.append(
             f'<tr><td><a href="#{name}">{name}</a><td class=n>{row["points"]}'
             f"<td class=n>{len(f)}<td>{esc(cheap)}<td>{esc(acc)}"
@@ -285,9 +273,9 @@ def index_html(doc) -> str:
             f'<a href="{name}/points.json">points.json</a></p>'
         )
         trs = "".join(
-            f"<tr><td>{esc(p['algo'])}<td class=n>{_n(p['time_ms'], '.2f')}"
-            f"<td class=n>{_n(p['time_q1_ms'], '.2f')}–{_n(p['time_q3_ms'], '.2f')}"
-            f"<td class=n>{_n(p['error'], '.4f')}<td>{esc(p['label'])}</tr>"
+            f"<tr><td>{esc(p['algo'])}<td class=n>{num(p['time_ms'], '.2f')}"
+            f"<td class=n>{num(p['time_q1_ms'], '.2f')}–{num(p['time_q3_ms'], '.2f')}"
+            f"<td class=n>{num(p['error'], '.4f')}<td>{esc(p['label'])}</tr>"
             for p in row["front"]
         )
         body.append(

@@ -14,7 +14,8 @@ every setting measured. VO and HBAO are not preset fields, so for them ``--out``
 JSON of the values. ``ao_scale`` is not a preset field either: a half-resolution answer is
 recorded under the preset's ``extensions``. The three files are replaced together or not at
 all (app/fileio.py ``together``). Exit status 1 when neither answer meets the goal
-(the files are still written, with ``"met": false``).
+(the files are still written, with ``"met": false``). ``--scenes GLOB --out DIR`` tunes
+each scene of a library instead (app/commands/tune_library.py).
 """
 
 from __future__ import annotations
@@ -118,10 +119,24 @@ def register(sub) -> None:
     p.add_argument("--no-k", action="store_true", help="fit sigma only, not k (Alchemy)")
     add_truth_options(p)
     p.add_argument(
-        "--out", type=Path, metavar="FILE", help="preset to write (default out/tuned-<scene>.json)"
+        "--out",
+        type=Path,
+        metavar="FILE",
+        help="preset to write (default out/tuned-<scene>.json); with --scenes, the folder DIR",
     )
     p.add_argument(
-        "--force", action="store_true", help="replace --out even when another tool wrote it"
+        "--force",
+        action="store_true",
+        help="replace --out even when another tool wrote it (with --scenes: the earlier run "
+        "in DIR)",
+    )
+    from app.commands.library import add_library_options
+
+    add_library_options(
+        p,
+        "the tune",
+        "--out DIR gets DIR/tuned-<scene>.json (and its two siblings) per scene and "
+        "DIR/summary.md, DIR/summary.json the answers",
     )
     p.set_defaults(func=run)
 
@@ -219,6 +234,33 @@ def run(args) -> int:
     if args.max_flicker is not None and not 0 < args.max_flicker < math.inf:
         raise UsageError(f"--max-flicker {args.max_flicker}: must be a finite number > 0")
     space = sweep.parse_grid(args.space) if args.space else None
+    if args.scenes is not None:
+        if args.out is None:
+            raise UsageError(
+                f"--scenes {args.scenes}: give --out DIR, the folder for one preset per scene "
+                "and the summary"
+            )
+        from app.commands.tune_library import run_library
+
+        how = {
+            "algo": args.algo,
+            "budget_ms": args.budget_ms,
+            "target_error": args.target_error,
+            "views": args.views,
+            "space": space,
+            "rays": args.rays,
+            "repeat": args.repeat,
+            "rounds": args.rounds,
+            "max_evals": args.max_evals,
+            "refine_k": not args.no_k,
+            "truth": args.truth,
+            "thickness": args.thickness,
+            "max_flicker": args.max_flicker,
+        }
+        return run_library(args, how)
+    from app.commands.library import refuse_executor_without_library
+
+    refuse_executor_without_library(args)
     # The scene's name is its file's stem (app/scene.py): the default --out is known now, so
     # every output is checked before the search, not after it.
     stem = Path(args.scene).stem if args.scene else DEFAULT_SCENE.stem
