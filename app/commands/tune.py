@@ -257,7 +257,7 @@ def run(args) -> int:
             "thickness": args.thickness,
             "max_flicker": args.max_flicker,
         }
-        return run_library(args, how)
+        return run_library(args, how, write_results)
     from app.commands.library import refuse_executor_without_library
 
     refuse_executor_without_library(args)

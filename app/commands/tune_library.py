@@ -64,10 +64,11 @@ def tune_task(job: tuple) -> tuple[str, object, dict]:
     return label, result, info
 
 
-def run_library(args, how: dict) -> int:
+def run_library(args, how: dict, write_results) -> int:
+    """``write_results(result, path, args)``: tune's own writer of one answer's files
+    (app/commands/tune.py, which calls this: passed in, not imported back)."""
     from app.batch.executor import executor
     from app.commands.library import finite, library_scenes, timing_note
-    from app.commands.tune import write_results
     from app.fileio import ResultsFolder, atomic_write_text
 
     paths, labels = library_scenes(args)
