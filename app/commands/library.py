@@ -95,3 +95,60 @@ def finite(x):
 def num(v, fmt: str) -> str:
     """A number for a table; a dash for a missing or non-finite one."""
     return "—" if v is None or not math.isfinite(v) else format(v, fmt)
+
+
+def scene_task(label: str, path: str, fields: dict, work) -> tuple[str, object, dict]:
+    """On a worker: set the scene at ``path`` up as ``aostudio CMD SCENE`` with ``fields``
+    would, then ``work(ctx, scene, camera, params, args, say)``. Returns (label, its result,
+    info: seconds, what it said, warnings, the worker's LP_NUM_THREADS); a scene that cannot
+    be set up or worked on comes back as (label, None, {"error": why})."""
+    import argparse
+    import time
+
+    from app.batch.render import caught_warnings, worker_context
+    from app.commands.options import scene_setup
+
+    args = argparse.Namespace(scene=path, **fields)
+    said: list[str] = []
+    ctx = worker_context()
+    t0 = time.perf_counter()
+    with ctx:
+        try:
+            (scene, camera, base), warned = caught_warnings(scene_setup, args, say=said.append)
+            result = work(ctx, scene, camera, base, args, said.append)
+        except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
+            return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
+    info = {
+        "scene": path,
+        "seconds": time.perf_counter() - t0,
+        "said": said,
+        "warnings": warned,
+        "threads": threads_here(),
+    }
+    return label, result, info
+
+
+def run_scenes(args, task, jobs: list, command: str, line) -> tuple[dict, str, int, set]:
+    """``task`` over ``jobs`` (one per scene) on the executor of --workers / --scheduler;
+    ``line(result, info)``: what to print for a scene done. Returns (label → (result, info),
+    the executor's description, its workers, the LP_NUM_THREADS the workers had)."""
+    import sys
+
+    from app.batch.executor import executor
+
+    done: dict[str, tuple] = {}
+    print(f"{command} on {len(jobs)} scenes…", flush=True)
+    with executor(args.workers, args.scheduler) as ex:
+        for label, result, info in ex.map(task, jobs, command):
+            done[label] = (result, info)
+            if result is None:
+                print(f"{label}: failed: {info['error']}", flush=True)
+            else:
+                print(f"{label}: {line(result, info)}", flush=True)
+                for said in info["said"]:  # the truths it used: from the cache or traced
+                    print(f"  {label}: {said.strip()}", file=sys.stderr, flush=True)
+            for message in info.get("warnings", ()):
+                print(f"aostudio: warning: {label}: {message}", file=sys.stderr, flush=True)
+        where, workers = ex.description, ex.workers
+    threads = {info["threads"] for result, info in done.values() if result is not None}
+    return done, where, workers, threads

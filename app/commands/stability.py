@@ -149,39 +149,28 @@ LIBRARY_OUTPUTS = ("index.md", "index.html", *(f"*/{o}" for o in OUTPUTS))
 SCENE_ARGS = ("camera", "look_from", "look_at", "fov", "size", "large", "preset", "set")
 
 
-def matrix_task(job: tuple) -> tuple[str, list | None, dict]:
-    """On a worker: (label, results, meta) of the matrix on one scene; a scene that cannot be
-    set up comes back as (label, None, {"error": why})."""
-    import argparse
-
-    from app.batch.render import caught_warnings, worker_context
-    from app.commands.options import scene_setup
-    from app.gl.context import renderer_name
+def matrix_task(job: tuple) -> tuple[str, tuple | None, dict]:
+    """On a worker: (label, (results, meta), info) of the matrix on one scene
+    (app/commands/library.py scene_task)."""
+    from app.commands.library import scene_task
 
     label, path, fields, names, algos = job
-    args = argparse.Namespace(scene=path, **fields)
-    ctx = worker_context()
-    with ctx:
-        try:
-            (scene, camera, params), warned = caught_warnings(
-                scene_setup, args, say=lambda _m: None
-            )
-        except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
-            return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
+
+    def work(ctx, scene, camera, params, args, _say):
+        from app.gl.context import renderer_name
+
         cases = [S.BY_NAME[n] for n in names]
         inputs = S.Inputs(scene, camera, params, tuple(args.size), args.large or DEFAULT_LARGE)
         t0 = time.perf_counter()
         results = S.run_matrix(ctx, inputs, cases, algos, large=args.large is not None)
-        meta = report_meta(
-            scene, camera, params, args, algos, renderer_name(ctx), time.perf_counter() - t0
-        )
-    meta["warnings"] = warned
-    return label, results, meta
+        seconds = time.perf_counter() - t0
+        return results, report_meta(scene, camera, params, args, algos, renderer_name(ctx), seconds)
+
+    return scene_task(label, path, fields, work)
 
 
 def cmd_stability_library(args, cases, algos) -> int:
-    from app.batch.executor import executor
-    from app.commands.library import library_scenes
+    from app.commands.library import library_scenes, run_scenes
     from app.fileio import ResultsFolder, atomic_write_text
 
     paths, labels = library_scenes(args)
@@ -190,24 +179,18 @@ def cmd_stability_library(args, cases, algos) -> int:
     fields = {k: getattr(args, k) for k in SCENE_ARGS}
     names = [c.name for c in cases]
     jobs = [(labels[p], str(p), fields, names, algos) for p in paths]
-    done: dict[str, tuple] = {}
-    print(f"stability on {len(jobs)} scenes…", flush=True)
-    with executor(args.workers, args.scheduler) as ex:
-        for label, results, meta in ex.map(matrix_task, jobs, "stability"):
-            done[label] = (results, meta)
-            line = meta["error"] if results is None else summary_line(results)
-            print(f"{label}: {line}", flush=True)
-            for message in meta.get("warnings", ()):
-                print(f"aostudio: warning: {message}", file=sys.stderr, flush=True)
-        where = ex.description
+    done, where, _, _ = run_scenes(
+        args, matrix_task, jobs, "stability", lambda done, _info: summary_line(done[0])
+    )
     rows, bad = [], 0
     with folder.writing() as written:
         for label in (labels[p] for p in paths):
-            results, meta = done[label]
-            if results is None:
+            done_here, info = done[label]
+            if done_here is None:
                 bad += 1
-                rows.append((label, None, meta["error"]))
+                rows.append((label, None, info["error"]))
                 continue
+            results, meta = done_here
             write_report(folder.path / label, results, meta)
             bad += any(r.verdict in PROBLEMS for r in results)
             rows.append((label, results, meta["seconds"]))

@@ -17,7 +17,6 @@ import html
 import json
 import math
 import sys
-import time
 
 from app.commands.library import num
 
@@ -37,61 +36,46 @@ RUN_ARGS = (
 
 
 def sweep_task(job: tuple) -> tuple[str, object, dict]:
-    """On a worker: (label, SweepResult without its views, info) for one scene; a scene that
-    cannot be set up or swept comes back as (label, None, {"error": why})."""
-    import argparse
-
-    from app.analysis import sweep
-    from app.batch.render import caught_warnings, worker_context
-    from app.commands.library import threads_here
-    from app.commands.options import scene_setup
+    """On a worker: (label, SweepResult without its views, info) for one scene
+    (app/commands/library.py scene_task)."""
+    from app.commands.library import scene_task
 
     label, path, fields, run, algos, grid = job
-    args = argparse.Namespace(scene=path, **fields)
-    said: list[str] = []
-    ctx = worker_context()
-    t0 = time.perf_counter()
-    with ctx:
-        try:
-            (scene, camera, base), warned = caught_warnings(scene_setup, args, say=said.append)
-            result = sweep.run_sweep(
-                ctx,
-                scene,
-                camera,
-                tuple(args.size),
-                base,
-                algos,
-                grid,
-                rays=run["rays"],
-                calibration_rays=run["calibration_rays"],
-                calibrate=not run["no_calibration"],
-                repeat=run["repeat"],
-                rounds=run["rounds"],
-                metric=run["metric"],
-                truth=run["truth"],
-                thickness=run["thickness"],
-                progress=False,
-                say=said.append,
-            )
-        except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
-            return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
-    # The views hold the truths' images: the points are what the report needs.
-    result = dataclasses.replace(result, views=[])
-    result.meta["lp_num_threads"] = threads_here()
-    info = {
-        "scene": path,
-        "seconds": time.perf_counter() - t0,
-        "said": said,
-        "warnings": warned,
-        "threads": threads_here(),
-    }
+
+    def work(ctx, scene, camera, base, args, say):
+        from app.analysis import sweep
+
+        result = sweep.run_sweep(
+            ctx,
+            scene,
+            camera,
+            tuple(args.size),
+            base,
+            algos,
+            grid,
+            rays=run["rays"],
+            calibration_rays=run["calibration_rays"],
+            calibrate=not run["no_calibration"],
+            repeat=run["repeat"],
+            rounds=run["rounds"],
+            metric=run["metric"],
+            truth=run["truth"],
+            thickness=run["thickness"],
+            progress=False,
+            say=say,
+        )
+        # The views hold the truths' images: the points are what the report needs.
+        return dataclasses.replace(result, views=[])
+
+    label, result, info = scene_task(label, path, fields, work)
+    if result is not None:
+        result.meta["lp_num_threads"] = info["threads"]
     return label, result, info
 
 
 def run_library(args, algos, grid) -> int:
     from app.analysis import sweep
-    from app.batch.executor import executor
-    from app.commands.library import finite, library_scenes, timing_note
+    from app.commands.library import finite, library_scenes, run_scenes, timing_note
     from app.fileio import ResultsFolder, atomic_write_text
 
     paths, labels = library_scenes(args)
@@ -100,28 +84,14 @@ def run_library(args, algos, grid) -> int:
     fields = {k: getattr(args, k) for k in SCENE_ARGS}
     run = {k: getattr(args, k) for k in RUN_ARGS}
     jobs = [(labels[p], str(p), fields, run, tuple(algos), grid) for p in paths]
-    done: dict[str, tuple] = {}
-    print(f"sweep on {len(jobs)} scenes…", flush=True)
-    with executor(args.workers, args.scheduler) as ex:
-        for label, result, info in ex.map(sweep_task, jobs, "sweep"):
-            done[label] = (result, info)
-            if result is None:
-                print(f"{label}: not swept: {info['error']}", flush=True)
-            else:
-                front = [p for p in result.points if p.front]
-                print(
-                    f"{label}: {len(result.points)} points, {len(front)} on the front "
-                    f"({info['seconds']:.0f} s)",
-                    flush=True,
-                )
-                for line in info["said"]:  # the truths it used: from the cache or traced
-                    print(f"  {label}: {line.strip()}", file=sys.stderr, flush=True)
-                for algo, combo, why in result.skipped:
-                    print(f"  {label}: skipped {algo} {combo}: {why}", file=sys.stderr)
-            for message in info.get("warnings", ()):
-                print(f"aostudio: warning: {label}: {message}", file=sys.stderr, flush=True)
-        where, workers = ex.description, ex.workers
-    threads = {info["threads"] for result, info in done.values() if result is not None}
+
+    def line(result, info) -> str:
+        for algo, combo, why in result.skipped:
+            print(f"  {result.meta['scene']}: skipped {algo} {combo}: {why}", file=sys.stderr)
+        front = sum(p.front for p in result.points)
+        return f"{len(result.points)} points, {front} on the front ({info['seconds']:.0f} s)"
+
+    done, where, workers, threads = run_scenes(args, sweep_task, jobs, "sweep", line)
     timing = timing_note(where, workers, threads)
     rows = []
     with folder.writing() as written:

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
-import time
 
 from app.commands.library import num
 
@@ -29,46 +27,33 @@ def preset_name(label: str) -> str:
 
 
 def tune_task(job: tuple) -> tuple[str, object, dict]:
-    """On a worker: (label, TuneResult with its views' images dropped, info) for one scene;
-    a scene that cannot be set up or tuned comes back as (label, None, {"error": why})."""
-    import argparse
-
-    from app.analysis import tune
-    from app.batch.render import caught_warnings, worker_context
-    from app.commands.library import threads_here
-    from app.commands.options import scene_setup
+    """On a worker: (label, TuneResult with its views' images dropped, info) for one scene
+    (app/commands/library.py scene_task)."""
+    from app.commands.library import scene_task
 
     label, path, fields, how = job
-    args = argparse.Namespace(scene=path, **fields)
-    said: list[str] = []
-    ctx = worker_context()
-    t0 = time.perf_counter()
-    with ctx:
-        try:
-            (scene, camera, base), warned = caught_warnings(scene_setup, args, say=said.append)
-            result = tune.tune(ctx, scene, camera, tuple(args.size), base, say=said.append, **how)
-        except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
-            return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
-    # The views' truths and masks are images: the report needs their names and cameras only.
-    light = [dataclasses.replace(v, truth={}, mask=None, refs={}) for v in result.views]
-    result = dataclasses.replace(result, views=light)
-    result.meta["lp_num_threads"] = threads_here()
-    info = {
-        "scene": path,
-        "seconds": time.perf_counter() - t0,
-        "said": said,
-        "warnings": warned,
-        "threads": threads_here(),
-        "summary": tune.summary(result),
-    }
+
+    def work(ctx, scene, camera, base, args, say):
+        from app.analysis import tune
+
+        result = tune.tune(ctx, scene, camera, tuple(args.size), base, say=say, **how)
+        # The views' truths and masks are images: the report needs their names and cameras.
+        light = [dataclasses.replace(v, truth={}, mask=None, refs={}) for v in result.views]
+        return dataclasses.replace(result, views=light)
+
+    label, result, info = scene_task(label, path, fields, work)
+    if result is not None:
+        from app.analysis import tune
+
+        result.meta["lp_num_threads"] = info["threads"]
+        info["summary"] = tune.summary(result)
     return label, result, info
 
 
 def run_library(args, how: dict, write_results) -> int:
     """``write_results(result, path, args)``: tune's own writer of one answer's files
     (app/commands/tune.py, which calls this: passed in, not imported back)."""
-    from app.batch.executor import executor
-    from app.commands.library import finite, library_scenes, timing_note
+    from app.commands.library import finite, library_scenes, run_scenes, timing_note
     from app.fileio import ResultsFolder, atomic_write_text
 
     paths, labels = library_scenes(args)
@@ -76,21 +61,13 @@ def run_library(args, how: dict, write_results) -> int:
     folder.check()
     fields = {k: getattr(args, k) for k in SCENE_ARGS}
     jobs = [(labels[p], str(p), fields, how) for p in paths]
-    done: dict[str, tuple] = {}
-    print(f"tune on {len(jobs)} scenes…", flush=True)
-    with executor(args.workers, args.scheduler) as ex:
-        for label, result, info in ex.map(tune_task, jobs, "tune"):
-            done[label] = (result, info)
-            if result is None:
-                print(f"{label}: not tuned: {info['error']}", flush=True)
-            else:
-                print(f"{label} ({info['seconds']:.0f} s): {info['summary']}", flush=True)
-                for line in info["said"]:
-                    print(f"  {label}: {line.strip()}", file=sys.stderr, flush=True)
-            for message in info.get("warnings", ()):
-                print(f"aostudio: warning: {label}: {message}", file=sys.stderr, flush=True)
-        where, workers = ex.description, ex.workers
-    threads = {info["threads"] for result, info in done.values() if result is not None}
+    done, where, workers, threads = run_scenes(
+        args,
+        tune_task,
+        jobs,
+        "tune",
+        lambda _r, info: f"({info['seconds']:.0f} s) {info['summary']}",
+    )
     timing = timing_note(where, workers, threads).replace("points", "settings")
     rows = []
     with folder.writing() as written:
