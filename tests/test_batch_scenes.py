@@ -156,3 +156,33 @@ def test_bad_library_input_is_one_line_exit_2(tmp_path, capsys, argv, words):
     assert rc == 2 and len(err) == 1, err
     assert words in err[0]
     assert not (tmp_path / "out").exists()  # refused before anything was written
+
+
+def test_a_scene_that_cannot_be_read_is_named_and_the_rest_still_written(tmp_path, capsys, cache):
+    lib = tmp_path / "lib"
+    (lib / "bad").mkdir(parents=True)
+    (lib / "bad" / "broken.gltf").write_text("{not json", encoding="utf-8")
+    (lib / "good").symlink_to(ASSET_DIR / "scenes" / "SciFiHelmet")
+    out = tmp_path / "out"
+    glob_ = str(lib / "*" / "*.gltf")
+    rc = main(
+        [
+            "sweep",
+            "--scenes",
+            glob_,
+            *SWEEP,
+            "--no-calibration",
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ]
+    )
+    assert rc == 1
+    printed = capsys.readouterr().out
+    assert "broken: failed:" in printed and "broken.gltf" in printed
+    rows = {r["scene"]: r for r in load(out / "index.json")["rows"]}
+    assert rows["broken"]["error"] and "broken.gltf" in rows["broken"]["error"]
+    assert rows["SciFiHelmet"]["error"] is None and rows["SciFiHelmet"]["front"]
+    assert (out / "SciFiHelmet" / "points.json").is_file() and not (out / "broken").exists()
+    assert "not swept" in (out / "index.html").read_text(encoding="utf-8")

@@ -65,7 +65,7 @@ def threads_here() -> str:
 
 def timing_note(description: str, workers: int, threads: set[str]) -> str:
     """What the timings of a library run compare with (for the report and the JSON)."""
-    share = ", ".join(sorted(threads)) or "?"
+    share = ", ".join(sorted(threads)) or "— (no scene ran)"
     lead = description  # a local cluster's description names its share already
     if "LP_NUM_THREADS" not in description:
         lead += f": {workers} worker(s) × LP_NUM_THREADS={share}"
@@ -117,7 +117,7 @@ def scene_task(label: str, path: str, fields: dict, work) -> tuple[str, object, 
             (scene, camera, base), warned = caught_warnings(scene_setup, args, say=said.append)
             result = work(ctx, scene, camera, base, args, said.append)
         except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
-            return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
+            return label, None, {"error": failure(exc), "scene": path}
     info = {
         "scene": path,
         "seconds": time.perf_counter() - t0,
@@ -126,6 +126,19 @@ def scene_task(label: str, path: str, fields: dict, work) -> tuple[str, object, 
         "threads": threads_here(),
     }
     return label, result, info
+
+
+def failure(exc: BaseException) -> str:
+    """One line for a scene that failed: a user's error (a bad option for this scene, a bad
+    file) as the CLI would say it; anything else with its type, as a bug is."""
+    from app.commands.options import UsageError
+    from app.fileio import InputError, OutputError
+
+    text = str(exc).strip().splitlines()
+    text = text[0] if text else ""
+    if isinstance(exc, (UsageError, InputError, OutputError)):
+        return text
+    return f"{type(exc).__name__}: {text}"
 
 
 def run_scenes(args, task, jobs: list, command: str, line) -> tuple[dict, str, int, set]:
