@@ -35,8 +35,8 @@ OUTPUTS = ("report.md", "report.html", "results.json", "overview.png", "thumbs/*
 
 
 def register(subparsers) -> None:
+    from app.commands.library import add_library_options
     from app.commands.options import (
-        add_executor_options,
         add_results_options,
         add_scene_options,
         parse_size,
@@ -81,22 +81,17 @@ def register(subparsers) -> None:
         "the earlier report in --out (its thumbnails and files that this run does not write "
         "again are removed)",
     )
-    lib = p.add_argument_group(
-        "a scene library (the camera, size, preset and --set options apply to each scene)"
+    add_library_options(
+        p,
+        "the matrix",
+        "DIR/<scene>/ gets each report and DIR/index.md, DIR/index.html the summary",
     )
-    lib.add_argument(
-        "--scenes",
-        metavar="GLOB",
-        help="run the matrix on every .gltf/.glb the glob matches (** for subfolders), one "
-        "scene per task on the executor; DIR/<scene>/ gets each report and DIR/index.md, "
-        "DIR/index.html the summary",
-    )
-    add_executor_options(lib)
     p.set_defaults(func=cmd_stability)
 
 
 def cmd_stability(args) -> int:
     from app.commands.bench import parse_algos
+    from app.commands.library import refuse_executor_without_library
     from app.commands.options import UsageError, scene_setup
     from app.fileio import ResultsFolder
     from app.gl.context import create_context, renderer_name
@@ -107,8 +102,7 @@ def cmd_stability(args) -> int:
         raise UsageError(f"--only {args.only}: no case matches; names: {', '.join(S.BY_NAME)}")
     if args.scenes is not None:
         return cmd_stability_library(args, cases, algos)
-    if args.workers is not None or args.scheduler is not None:
-        raise UsageError("--workers and --scheduler go with --scenes GLOB (a library)")
+    refuse_executor_without_library(args)
     folder = ResultsFolder(args.out, "stability", OUTPUTS, force=args.force)
     folder.check()
     scene, camera, params = scene_setup(args)
@@ -153,78 +147,48 @@ LIBRARY_OUTPUTS = ("index.md", "index.html", *(f"*/{o}" for o in OUTPUTS))
 SCENE_ARGS = ("camera", "look_from", "look_at", "fov", "size", "large", "preset", "set")
 
 
-def matrix_task(job: tuple) -> tuple[str, list | None, dict]:
-    """On a worker: (label, results, meta) of the matrix on one scene; a scene that cannot be
-    set up comes back as (label, None, {"error": why})."""
-    import argparse
-
-    from app.batch.render import caught_warnings, worker_context
-    from app.commands.options import scene_setup
-    from app.gl.context import renderer_name
+def matrix_task(job: tuple) -> tuple[str, tuple | None, dict]:
+    """On a worker: (label, (results, meta), info) of the matrix on one scene
+    (app/commands/library.py scene_task)."""
+    from app.commands.library import scene_task
 
     label, path, fields, names, algos = job
-    args = argparse.Namespace(scene=path, **fields)
-    ctx = worker_context()
-    with ctx:
-        try:
-            (scene, camera, params), warned = caught_warnings(
-                scene_setup, args, say=lambda _m: None
-            )
-        except Exception as exc:  # noqa: BLE001 (one broken scene must not end the library)
-            return label, None, {"error": f"{type(exc).__name__}: {exc}", "scene": path}
+
+    def work(ctx, scene, camera, params, args, _say):
+        from app.gl.context import renderer_name
+
         cases = [S.BY_NAME[n] for n in names]
         inputs = S.Inputs(scene, camera, params, tuple(args.size), args.large or DEFAULT_LARGE)
         t0 = time.perf_counter()
         results = S.run_matrix(ctx, inputs, cases, algos, large=args.large is not None)
-        meta = report_meta(
-            scene, camera, params, args, algos, renderer_name(ctx), time.perf_counter() - t0
-        )
-    meta["warnings"] = warned
-    return label, results, meta
+        seconds = time.perf_counter() - t0
+        return results, report_meta(scene, camera, params, args, algos, renderer_name(ctx), seconds)
+
+    return scene_task(label, path, fields, work)
 
 
 def cmd_stability_library(args, cases, algos) -> int:
-    import glob
-
-    from app.batch.executor import executor
-    from app.batch.manifest import SCENE_SUFFIXES, scene_labels
-    from app.commands.options import UsageError, check_executor_options
+    from app.commands.library import library_scenes, run_scenes
     from app.fileio import ResultsFolder, atomic_write_text
 
-    check_executor_options(args)
-    if args.scene is not None:
-        raise UsageError(f"{args.scene} and --scenes {args.scenes}: give one scene or a glob")
-    paths = sorted(
-        Path(p).resolve()
-        for p in glob.glob(args.scenes, recursive=True)
-        if Path(p).suffix.lower() in SCENE_SUFFIXES and Path(p).is_file()
-    )
-    if not paths:
-        raise UsageError(f"--scenes {args.scenes}: matches no .gltf/.glb file; check the glob")
-    labels = scene_labels(paths)
+    paths, labels = library_scenes(args)
     folder = ResultsFolder(args.out, "stability", LIBRARY_OUTPUTS, force=args.force)
     folder.check()
     fields = {k: getattr(args, k) for k in SCENE_ARGS}
     names = [c.name for c in cases]
     jobs = [(labels[p], str(p), fields, names, algos) for p in paths]
-    done: dict[str, tuple] = {}
-    print(f"stability on {len(jobs)} scenes…", flush=True)
-    with executor(args.workers, args.scheduler) as ex:
-        for label, results, meta in ex.map(matrix_task, jobs, "stability"):
-            done[label] = (results, meta)
-            line = meta["error"] if results is None else summary_line(results)
-            print(f"{label}: {line}", flush=True)
-            for message in meta.get("warnings", ()):
-                print(f"aostudio: warning: {message}", file=sys.stderr, flush=True)
-        where = ex.description
+    done, where, _, _ = run_scenes(
+        args, matrix_task, jobs, "stability", lambda done, _info: summary_line(done[0])
+    )
     rows, bad = [], 0
     with folder.writing() as written:
         for label in (labels[p] for p in paths):
-            results, meta = done[label]
-            if results is None:
+            done_here, info = done[label]
+            if done_here is None:
                 bad += 1
-                rows.append((label, None, meta["error"]))
+                rows.append((label, None, info["error"]))
                 continue
+            results, meta = done_here
             write_report(folder.path / label, results, meta)
             bad += any(r.verdict in PROBLEMS for r in results)
             rows.append((label, results, meta["seconds"]))
