@@ -35,7 +35,7 @@ from app.analysis.plot import nice_ticks
 from app.batch.executor import cores, open_executor
 from app.batch.manifest import load
 from app.batch.regress import render_all, tasks_for
-from app.batch.render import read_shaders, renderer
+from app.batch.render import llvmpipe_threads, read_shaders, renderer
 from app.fileio import atomic_write_text
 from app.presets import generator
 from app.views import _font, write_png
@@ -52,13 +52,16 @@ def cpu_name() -> str:
 
 
 def measure(manifest, workers: int, rounds: int):
-    """(render times, load averages, executor, startup seconds: the cluster and its warm-up)."""
+    """(render times, load averages, executor, startup seconds: the cluster and its warm-up,
+    the llvmpipe threads each worker runs)."""
     shaders = read_shaders()
     t0 = time.perf_counter()
     ex = open_executor(workers)
     try:
         name = sorted(set(ex.run_everywhere(renderer)))[0]
         startup = time.perf_counter() - t0
+        # Counted, not assumed: each worker's rasterizer threads (its LP_NUM_THREADS share).
+        threads = sorted(ex.run_everywhere(llvmpipe_threads))
         tasks = tasks_for(manifest, shaders, name, generator())
         times, loads = [], []
         for _ in range(rounds):
@@ -72,7 +75,7 @@ def measure(manifest, workers: int, rounds: int):
                 raise SystemExit(
                     f"{len(bad)} renders failed, e.g. {bad[0].unit_id}: {bad[0].error}"
                 )
-        return times, loads, ex.description, startup
+        return times, loads, ex.description, startup, threads
     finally:
         ex.close()
 
@@ -103,10 +106,11 @@ def plot(rows, title: str, note: str, path: Path) -> None:
             d.ellipse([cx - 4 + 50, yy - 4, cx + 4 + 50, yy + 4], fill=(240, 240, 240))
         d.text((cx - 40, y - 20), f"{med:.2f}/s ×{med / statistics.median(rows[0]['rates']):.2f}",
                fill=(240, 240, 240), font=small)  # fmt: skip
+        t = "/".join(str(x) for x in sorted(set(r["threads"])))
         if r["workers"] == 1:
-            label = f"1 (in process, {cores()} threads)"
+            label = f"1 (in process, {t} threads)"
         else:
-            label = f"{r['workers']} workers × {max(1, cores() // r['workers'])} thread(s)"
+            label = f"{r['workers']} workers × {t} thread(s)"
         d.text((cx - 60, top + plot_h + 8), label, fill=(240, 240, 240), font=small)
     d.text((left, h - 26), note, fill=(170, 170, 180), font=small)
     write_png(np.asarray(img), path)
@@ -128,11 +132,11 @@ def main(argv=None) -> int:
     rows = []
     for n in counts:
         print(f"{n} worker(s): {len(manifest.units)} renders × {args.rounds} rounds…", flush=True)
-        times, loads, where, startup = measure(manifest, n, args.rounds)
+        times, loads, where, startup, threads = measure(manifest, n, args.rounds)
         rates = [len(manifest.units) / t for t in times]
         rows.append(
             {"workers": n, "times": times, "rates": rates, "loads": loads, "where": where}
-            | {"startup": startup}
+            | {"startup": startup, "threads": threads}
         )
         print(f"  {where}: " + ", ".join(f"{t:.1f} s" for t in times), flush=True)
     base = statistics.median(rows[0]["times"])
@@ -149,18 +153,20 @@ def main(argv=None) -> int:
         "Wall time to render every unit and return it to the client (no render cache), "
         f"{args.rounds} rounds per worker count after warm-up; start-up = starting the "
         "cluster and readying each worker (its EGL context, its imports), paid once per "
-        "command; load average (1 min) before → after each round. Other processes shared "
-        "the machine: read the load average.",
+        "command; llvmpipe threads = the rasterizer threads counted in each worker process "
+        "(/proc, after its context opened); load average (1 min) before → after each round. "
+        "Other processes shared the machine: read the load average.",
         "",
-        "| workers | executor | start-up (s) | rounds (s) | median (s) | renders/s | speed-up "
-        "| load avg |",
-        "|---|---|---|---|---|---|---|---|",
+        "| workers | executor | llvmpipe threads | start-up (s) | rounds (s) | median (s) "
+        "| renders/s | speed-up | load avg |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         med = statistics.median(r["times"])
         la = ", ".join(f"{a[0]:.1f}→{b[0]:.1f}" for a, b in r["loads"])
         lines.append(
-            f"| {r['workers']} | {r['where']} | {r['startup']:.1f} | "
+            f"| {r['workers']} | {r['where']} | {', '.join(map(str, r['threads']))} | "
+            f"{r['startup']:.1f} | "
             f"{', '.join(f'{t:.1f}' for t in r['times'])} | "
             f"{med:.1f} | {len(manifest.units) / med:.2f} | ×{base / med:.2f} | {la} |"
         )

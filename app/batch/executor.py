@@ -156,16 +156,21 @@ def open_executor(workers: int | None = None, scheduler: str | None = None, say=
         return ex
     n = workers or cores()
     share = max(1, cores() // n)
+    import dask
+
     try:
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-            env=_worker_env(share),
-            timeout=CLUSTER_START_S,
-        )
+        # Not the workers' statistical profiler: it samples every thread's stack every 10 ms
+        # for a dashboard this cluster does not serve, on the cores the renders need.
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+                env=_worker_env(share),
+                timeout=CLUSTER_START_S,
+            )
     except BaseException:  # Ctrl-C while the workers start: stop them here, quietly
         _close_half_started()
         raise

@@ -20,11 +20,15 @@ import numpy as np
 from app.batch import store
 from app.batch.executor import Executor
 from app.batch.manifest import Manifest, Tolerance
-from app.batch.render import ShaderSet, Task, UnitResult, render_unit, render_units
+from app.batch.render import ShaderSet, Task, UnitResult, render_unit, render_units, unpacked
 
 PASS, FAIL, ERROR, MISSING = "pass", "fail", "error", "missing"
-CHUNKS_PER_WORKER = 4  # tasks per worker: enough to balance uneven scenes, few round trips
-MAX_CHUNK = 32  # renders per task at most: the progress bar and a Ctrl-C see each task end
+# Task sizes (see chunks): each task takes 1/(GUIDE × workers) of the renders left, between
+# MIN_CHUNK (a cluster's round trip is milliseconds, a thumbnail render ~20 ms) and MAX_CHUNK
+# (the progress bar and a Ctrl-C see each task end).
+GUIDE = 2
+MIN_CHUNK = 2
+MAX_CHUNK = 32
 
 
 def tasks_for(manifest: Manifest, shaders: ShaderSet, renderer: str, tool) -> list[Task]:
@@ -70,6 +74,7 @@ def render_all(
         )
     for batch in done:
         for res in batch:
+            unpacked(res)
             if use_cache:
                 store.store(res)
             results[res.unit_id] = res
@@ -82,9 +87,17 @@ def render_all(
 
 def chunks(tasks: list[Task], workers: int) -> list[list[Task]]:
     """Consecutive runs of tasks (the manifest's order keeps a scene's renders together, so a
-    worker loads each scene of its run once), about CHUNKS_PER_WORKER per worker."""
-    size = max(1, min(MAX_CHUNK, -(-len(tasks) // (workers * CHUNKS_PER_WORKER))))
-    return [tasks[i : i + size] for i in range(0, len(tasks), size)]
+    worker loads each scene of its run once), shrinking towards the end (guided
+    self-scheduling): the scenes differ several-fold in cost per render, and equal chunks
+    left one worker rendering the last heavy chunk while the other sat idle for a third of
+    the run. A worker takes the next task when it is free, so small last tasks even it out."""
+    out, i = [], 0
+    while i < len(tasks):
+        left = len(tasks) - i
+        size = max(MIN_CHUNK, min(MAX_CHUNK, -(-left // (GUIDE * workers))))
+        out.append(tasks[i : i + size])
+        i += size
+    return out
 
 
 @dataclass

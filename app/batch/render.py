@@ -87,7 +87,9 @@ class Task:
 class UnitResult:
     unit_id: str
     key: str
-    images: dict[str, np.ndarray] = field(default_factory=dict)  # view → float32
+    # view → float32; on its way back from a worker the lit view is its uint8 sRGB (a quarter
+    # of the bytes, the same values) until :func:`unpacked` turns it into float32.
+    images: dict[str, np.ndarray] = field(default_factory=dict)
     error: str | None = None  # the compiler's (or the loader's) message
     error_kind: str | None = None  # "shader" | "scene" | "setup"
     provenance: dict = field(default_factory=dict)
@@ -101,9 +103,14 @@ _local = threading.local()
 
 def _state():
     if not hasattr(_local, "ctx"):
-        from app.gl.context import create_context
+        from app.gl.context import create_context, renderer_name
+        from app.presets import generator
 
         _local.ctx = create_context()
+        # Asked once per worker thread, not per render (the tool version reads the package
+        # metadata: ~2 ms, a tenth of a thumbnail render).
+        _local.renderer = renderer_name(_local.ctx)
+        _local.tool = generator()
         _local.programs = {}  # shader digest → ProgramCache
         _local.scenes = OrderedDict()  # (path, mtime, size) → Scene
         _local.pipelines = OrderedDict()  # (scene key, shader digest) → Pipeline
@@ -236,10 +243,8 @@ def render_units(tasks: list[Task]) -> list[UnitResult]:
 
 
 def render_unit(task: Task) -> UnitResult:
-    """Render one unit's views (float32: A for raw and filtered, lit as RGB in [0, 1])."""
-    from app.gl.context import renderer_name
-    from app.presets import generator
-
+    """Render one unit's views (float32: A for raw and filtered; lit as uint8 sRGB, which
+    :func:`unpacked` makes RGB in [0, 1] where the result arrives)."""
     t0 = time.perf_counter()
     unit = task.unit
     out = UnitResult(unit.id, task.key)
@@ -247,8 +252,8 @@ def render_unit(task: Task) -> UnitResult:
     notes: list[str] = []
     out.provenance = {
         "shader_hash": task.shaders.digest,
-        "renderer": renderer_name(st.ctx),
-        "tool": generator(),
+        "renderer": st.renderer,
+        "tool": st.tool,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
         "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
     }
@@ -259,6 +264,32 @@ def render_unit(task: Task) -> UnitResult:
     out.seconds = time.perf_counter() - t0
     json.dumps(out.provenance)  # fail here, on the worker, if it cannot be written later
     return out
+
+
+def unpacked(result: UnitResult) -> UnitResult:
+    """The result with every view float32 (lit: its uint8 sRGB / 255, the values the shader
+    wrote), done where the result arrives so that less travels from a worker."""
+    for view, img in result.images.items():
+        if img.dtype == np.uint8:
+            result.images[view] = img.astype(np.float32) / 255.0
+    return result
+
+
+def llvmpipe_threads() -> int:
+    """How many llvmpipe rasterizer threads this process runs (Linux; 0 elsewhere): the
+    benchmark shows with it that each worker got the LP_NUM_THREADS share it was given."""
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return 0
+    n = 0
+    for t in tasks:
+        try:
+            with open(f"/proc/self/task/{t}/comm", encoding="ascii", errors="replace") as f:
+                n += f.read().startswith("llvmpipe-")
+        except OSError:
+            pass
+    return n
 
 
 def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
@@ -287,10 +318,10 @@ def _render(task: Task, st, out: UnitResult, notes: list[str]) -> None:
             pipe.render(camera, algos=(unit.method,))
             for view in unit.views:
                 if view == "lit":
-                    img = pipe.image("lit", algo=unit.method).astype(np.float32) / 255.0
+                    out.images[view] = np.ascontiguousarray(pipe.image("lit", algo=unit.method))
                 else:
                     img = pipe.read_ao(view, algo=unit.method)
-                out.images[view] = np.ascontiguousarray(img, dtype=np.float32)
+                    out.images[view] = np.ascontiguousarray(img, dtype=np.float32)
         except BaseException:
             pipe.release()  # a half-configured pipeline is not kept
             raise
