@@ -20,10 +20,13 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -82,7 +85,7 @@ def measure(manifest, workers: int, rounds: int):
 
 def plot(rows, title: str, note: str, path: Path) -> None:
     """Renders per second against workers, one dot per round and the median as a bar."""
-    w, h, left, bottom, top = 640, 400, 70, 60, 50
+    w, h, left, bottom, top = max(640, 100 + 200 * len(rows)), 400, 70, 60, 50
     img = Image.new("RGB", (w, h), (24, 24, 28))
     d = ImageDraw.Draw(img)
     font, small = _font(15), _font(12)
@@ -116,6 +119,26 @@ def plot(rows, title: str, note: str, path: Path) -> None:
     write_png(np.asarray(img), path)
 
 
+def row_for(manifest, n: int, rounds: int) -> dict:
+    print(f"{n} worker(s): {len(manifest.units)} renders × {rounds} rounds…", flush=True)
+    times, loads, where, startup, threads = measure(manifest, n, rounds)
+    print(f"  {where}: " + ", ".join(f"{t:.1f} s" for t in times), flush=True)
+    rates = [len(manifest.units) / t for t in times]
+    return {"workers": n, "times": times, "rates": rates, "loads": loads, "where": where} | {
+        "startup": startup,
+        "threads": threads,
+    }
+
+
+def single_thread_row(args) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "row.json"
+        cmd = [sys.executable, __file__, "--manifest", str(args.manifest)]
+        cmd += ["--rounds", str(args.rounds), "--child-json", str(out)]
+        subprocess.run(cmd, check=True, env=os.environ | {"LP_NUM_THREADS": "1"})
+        return json.loads(out.read_text(encoding="utf-8"))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--manifest", type=Path, default=ROOT / "docs" / "regress-example.toml")
@@ -123,22 +146,31 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "regress_scaling.md")
     ap.add_argument("--plot", type=Path, default=ROOT / "benchmarks" / "regress_scaling.png")
+    ap.add_argument(
+        "--single-thread",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also 1 worker in process with LP_NUM_THREADS=1 (in a child process: llvmpipe "
+        "reads it once per process): at thumbnail sizes its threads may cost more than they "
+        "give, and the speed-up against the faster of the two 1-worker rows is the honest one",
+    )
+    ap.add_argument("--child-json", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    manifest = load(args.manifest)
+    if args.child_json is not None:  # the single-thread row, measured in this child
+        row = row_for(manifest, 1, args.rounds)
+        row["where"] = "in process, LP_NUM_THREADS=1 (a child process)"
+        args.child_json.write_text(json.dumps(row), encoding="utf-8")
+        return 0
     # The in-process run (1 worker) gets every core, as a user's shell would give it; the
     # cluster's workers get their share from the executor whatever this says.
     os.environ["LP_NUM_THREADS"] = str(cores())
-    manifest = load(args.manifest)
     counts = [int(x) for x in args.workers.split(",")]
     rows = []
     for n in counts:
-        print(f"{n} worker(s): {len(manifest.units)} renders × {args.rounds} rounds…", flush=True)
-        times, loads, where, startup, threads = measure(manifest, n, args.rounds)
-        rates = [len(manifest.units) / t for t in times]
-        rows.append(
-            {"workers": n, "times": times, "rates": rates, "loads": loads, "where": where}
-            | {"startup": startup, "threads": threads}
-        )
-        print(f"  {where}: " + ", ".join(f"{t:.1f} s" for t in times), flush=True)
+        rows.append(row_for(manifest, n, args.rounds))
+        if n == 1 and args.single_thread and cores() > 1:
+            rows.append(single_thread_row(args))
     base = statistics.median(rows[0]["times"])
     shown = args.manifest.resolve()
     shown = shown.relative_to(ROOT) if shown.is_relative_to(ROOT) else shown
@@ -170,6 +202,21 @@ def main(argv=None) -> int:
             f"{', '.join(f'{t:.1f}' for t in r['times'])} | "
             f"{med:.1f} | {len(manifest.units) / med:.2f} | ×{base / med:.2f} | {la} |"
         )
+    ones = [r for r in rows if r["workers"] == 1]
+    many = [r for r in rows if r["workers"] > 1]
+    if len(ones) > 1 and many:
+        fast = min(ones, key=lambda r: statistics.median(r["times"]))
+        lines += [
+            "",
+            f"Against the faster 1-worker row ({fast['where']}, "
+            f"{statistics.median(fast['times']):.1f} s): "
+            + ", ".join(
+                f"{r['workers']} workers ×"
+                f"{statistics.median(fast['times']) / statistics.median(r['times']):.2f}"
+                for r in many
+            )
+            + ".",
+        ]
     peak = max(b[0] for r in rows for _a, b in r["loads"])
     if peak > cores():
         lines += [
