@@ -327,3 +327,30 @@ def test_a_damaged_baseline_is_exit_2(library, tmp_path, capsys, cache):
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "baseline.json" in err[0] and "record" in err[0]
+
+
+def test_chunks_cover_every_task_once_and_shrink_towards_the_end():
+    from app.batch.regress import MAX_CHUNK, MIN_CHUNK, chunks
+
+    for n, workers in [(288, 2), (1, 2), (7, 3), (1000, 4)]:
+        parts = chunks(list(range(n)), workers)
+        assert [t for p in parts for t in p] == list(range(n))  # in order, each once
+        sizes = [len(p) for p in parts]
+        assert all(a >= b for a, b in zip(sizes, sizes[1:], strict=False)), sizes
+        assert max(sizes) <= MAX_CHUNK and min(sizes[:-1] or [MIN_CHUNK]) >= MIN_CHUNK
+        if n >= 100:  # the last tasks are small, so no worker renders a long one alone
+            assert sizes[-1] <= MIN_CHUNK and len(parts) >= 4 * workers
+
+
+def test_unpacked_makes_the_lit_view_float_as_the_shader_wrote_it():
+    import numpy as np
+
+    from app.batch.render import UnitResult, unpacked
+
+    lit = np.arange(256, dtype=np.uint8).reshape(16, 16, 1).repeat(3, axis=2)
+    raw = np.linspace(0, 1, 64, dtype=np.float32).reshape(8, 8)
+    res = unpacked(UnitResult("u", "k", {"lit": lit, "raw": raw}))
+    assert res.images["lit"].dtype == np.float32
+    assert np.array_equal(res.images["lit"], lit.astype(np.float32) / 255.0)
+    assert res.images["lit"].min() == 0.0 and res.images["lit"].max() == 1.0
+    assert res.images["raw"] is raw  # float views travel as they are
