@@ -11,7 +11,10 @@ else; the time is wall time around the rendering and its return to the client (w
 spends beyond that, judging and writing the report, is the same for every worker count and
 small). The cluster is started before its rounds and not timed. Each worker count gets
 LP_NUM_THREADS = cores / workers (app/batch/executor.py), as regress gives it; the
-in-process run gets every core. The load
+in-process run gets every core, and (``--single-thread``, the default) is measured once more
+with LP_NUM_THREADS=1 in a child process, since at thumbnail sizes llvmpipe's threads may not
+pay: the note gives the speed-up against the faster 1-worker row too. Each worker's llvmpipe
+threads are counted (/proc), not assumed. The load
 average before and after each measurement is recorded: on a machine shared with other work
 the numbers are noisy, and the note says so.
 """
