@@ -22,3 +22,7 @@ ROTATIONS = 16
 # 0.002 there (σ ≤ 0.5 per ray), nothing is left to learn, and the cap stops a typo running
 # for days. Here for the same reason as ROUNDS.
 MAX_RAYS = 1 << 16
+
+# Rays per pixel of the world truth in each frame of a motion path (app/analysis/motion.py and
+# `motion --rays`); here for the same reason as ROUNDS.
+MOTION_RAYS = 64

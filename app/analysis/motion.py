@@ -42,7 +42,7 @@ import numpy as np
 from tqdm import tqdm
 
 from app.algorithms import ALGOS, REGISTRY
-from app.analysis import heatmap, reference, reproject
+from app.analysis import MOTION_RAYS, heatmap, reference, reproject
 from app.analysis.compare import grey
 from app.analysis.plot import plot_curves
 from app.camera import Camera, proj_scale
@@ -52,7 +52,7 @@ HIST_BINS = 1 << 16
 TRUTH_CELL_PX = 4.0  # truth's seeding cell, in pixel footprints of the anchor frame
 MIN_SEEN = 0.5  # a point counts for view dependence when co-visible in this share of frames
 ANIMATION_WIDTH = 320  # widest tile of the animation, px (larger frames are reduced)
-DEFAULT_RAYS = 64
+DEFAULT_RAYS = MOTION_RAYS
 
 
 class _Spread:

@@ -14,12 +14,13 @@ refused before any work unless ``--force`` (app/fileio.py ResultsFolder).
 
 from __future__ import annotations
 
+from app.analysis import MOTION_RAYS as DEFAULT_RAYS  # light: the package's __init__ only
+
 # What motion writes into its folder (how earlier results are recognised).
 OUTPUTS = ("motion.json", "motion.png", "motion_anim.png")
 DEFAULT_SIZE = (320, 180)
 DEFAULT_FRAMES = 24
 DEFAULT_PATH = "orbit"
-DEFAULT_RAYS = 64  # app.analysis.motion.DEFAULT_RAYS (not imported here: keeps --help light)
 
 
 def register(sub) -> None:
